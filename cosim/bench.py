@@ -34,6 +34,7 @@ ratios are medians of the per-round ratios:
 from __future__ import annotations
 
 import argparse
+import ctypes
 import os
 import shutil
 import statistics
@@ -334,11 +335,14 @@ class Loaded:
         self.restart()
         t = self.system.start_time
         t0 = time.perf_counter_ns()
+        for _, _, _, h_arg in stepping:
+            h_arg.value = h
         for _ in range(steps):
             for fn, comp, vrs, n, values in calls:
                 fn(comp, vrs, n, values)
-            for step, comp in stepping:
-                step(comp, t, h, 1)
+            for step, comp, t_arg, h_arg in stepping:
+                t_arg.value = t
+                step(comp, t_arg, h_arg, 1)
             t += h
         elapsed = time.perf_counter_ns() - t0
         self._check_calls(t)
@@ -346,7 +350,8 @@ class Loaded:
 
     def _check_calls(self, t: float) -> None:
         statuses = [fn(*args) for fn, *args in self.calls] + [
-            step(comp, t, self.system.step_size, 1) for step, comp in self.steps]
+            step(comp, ctypes.c_double(t), ctypes.c_double(self.system.step_size), 1)
+            for step, comp, _, _ in self.steps]
         if any(statuses):
             raise RuntimeError(f"{self.system.name}: FMI calls of the hand loop returned {statuses}")
 
@@ -358,9 +363,10 @@ class Loaded:
         slave = inst.fmu
         outs = [inst.vr(n) for n in self.outputs[component]]
         ins = [inst.vr(n) for n in self.inputs[component]]
-        get, comp, out_vr, _, out_v = inst.raw_call("get", outs)
-        set_, _, in_vr, _, in_v = inst.raw_call("set", ins)
-        step, _ = inst.raw_step()
+        get, comp, out_vr, out_n, out_v = inst.raw_call("get", outs)
+        set_, _, in_vr, in_n, in_v = inst.raw_call("set", ins)
+        step, _, t_arg, h_arg = inst.raw_step()
+        h_arg.value = self.system.step_size
         in_list = [0.0] * len(ins)
         # Each round starts again from the state at the start time (untimed), so that the track
         # stays on its profile however many calls are made.
@@ -377,12 +383,13 @@ class Loaded:
             d = clock()
             if ins:
                 slave.setReal(ins, in_list)
-            e = clock(); step(comp, t + h, h, 1)
-            f = clock(); get(comp, out_vr, len(outs), out_v)
-            g = clock(); get(comp, out_vr, len(outs), out_v)
+            t_arg.value = t + h
+            e = clock(); step(comp, t_arg, h_arg, 1)
+            f = clock(); get(comp, out_vr, out_n, out_v)
+            g = clock(); get(comp, out_vr, out_n, out_v)
             i = clock()
             if ins:
-                set_(comp, in_vr, len(ins), in_v)
+                set_(comp, in_vr, in_n, in_v)
             j = clock()
             for key, dt in zip(samples, (b - a, c - b, d - c, e - d, f - e, g - f, i - g, j - i)):
                 samples[key].append(dt)

@@ -13,6 +13,7 @@ import subprocess
 import sys
 import threading
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -307,3 +308,37 @@ def test_the_watch_uses_the_declared_ranges_and_catches_non_finite_values():
                          ([0.0, 0.0, -1.0], "b.f = -1 N at t = 0.5 s is outside >= 0 N")]:
         with pytest.raises(Diverged, match=text.replace("[", "\\[").replace("]", "\\]").replace("+", "\\+")):
             watch.observe(5, 0.5, np.array(values))
+
+
+def test_the_watch_screen_decides_as_the_direct_comparison_with_every_kind_of_range():
+    """The watch screens each point with a sum of squares (cosim.engine.observers) and takes
+    the exact test only when the screen fails: over random ranges (both sides, one side, min =
+    max, none) and random values (in and out of range, inf, nan, huge), it must end a run exactly
+    where lo <= value <= hi fails for some signal, and never warn."""
+    rng = np.random.default_rng(20261224)
+    names = tuple(f"c.v{i}" for i in range(12))
+    kinds = [(-1.0, 1.0), (None, 2.0), (0.5, None), (0.0, 3.0), (1.0, 1.0), (None, None)]
+    for _ in range(3000):
+        ranges = {n: kinds[rng.integers(len(kinds))] for n in names if rng.random() < 0.8}
+        watch = DivergenceWatch(ranges)
+        watch.start(RunInfo(0.0, 1.0, 1.0, 1, names, ("1",) * len(names)))
+        values = rng.normal(scale=rng.choice([0.1, 1.0, 3.0]), size=len(names))
+        if rng.random() < 0.2:
+            values[rng.integers(len(names))] = rng.choice([np.nan, np.inf, -np.inf, 1e300, -1e303])
+        lo = np.array([-np.inf if ranges.get(n, (None, None))[0] is None else ranges[n][0] for n in names])
+        hi = np.array([np.inf if ranges.get(n, (None, None))[1] is None else ranges[n][1] for n in names])
+        outside = not (np.isfinite(values).all() and (lo <= values).all() and (values <= hi).all())
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            try:
+                watch.observe(0, 0.0, values)
+                ended = False
+            except Diverged:
+                ended = True
+        assert ended == outside, (ranges, values)
+    # one unit in the last place outside a two-sided range, the rest well inside
+    watch = DivergenceWatch({n: (-1.0, 1.0) for n in names})
+    watch.start(RunInfo(0.0, 1.0, 1.0, 1, names, ("1",) * len(names)))
+    watch.observe(0, 0.0, np.full(len(names), 1.0))
+    with pytest.raises(Diverged, match="c.v3 = 1 1 at t = 0 s is outside"):
+        watch.observe(0, 0.0, np.where(np.arange(len(names)) == 3, np.nextafter(1.0, 2.0), 0.5))

@@ -90,8 +90,36 @@ class DivergenceWatch(Observer):
                 i = info.names.index(name)
                 self._lo[i] = -big if lo is None else lo
                 self._hi[i] = big if hi is None else hi
+        # The screen every point passes through (see `observe`): q = (signals - centre) * scale,
+        # with the centre and 1/half-width of each range bounded on both sides, both times
+        # 2**-500, so that sum(q**2) <= 2**-1000 says every |q| <= 2**-500 and no square
+        # overflows before a signal is 1e304 times its range's width out (numpy would warn of it
+        # there, on the way to "diverged"); for the signals with no range, centre 0 and
+        # scale 2**-1050, so that the square of a finite value is about 0 and an inf or nan
+        # stays one (a scale of 0 would make nan of inf, with numpy's "invalid" warning).
+        # Signals bounded on one side only (or with min = max) take the exact test at every point.
+        both = (self._lo > -big) & (self._hi < big) & (self._hi > self._lo)
+        self._centre, self._scale = np.zeros(len(info.names)), np.full(len(info.names), 2.0**-1050)
+        self._centre[both] = 0.5 * (self._lo[both] + self._hi[both])
+        self._scale[both] = 2.0**-499 / (self._hi[both] - self._lo[both])
+        self._centred = bool(self._centre.any())
+        self._exact = np.flatnonzero(~both & ((self._lo > -big) | (self._hi < big)))
+        self._q = np.empty(len(info.names))
 
     def observe(self, k: int, t: float, signals: np.ndarray) -> None:
+        # A screen of one or two numpy calls and a dot product instead of the four of the exact
+        # test (this runs at every point): sum(q**2) <= 2**-1000 means every signal inside its
+        # range (the terms are not negative: none exceeds the sum), and every one finite (a nan
+        # or inf makes the sum nan or inf). Only a point that fails the screen, or a run with
+        # signals bounded on one side, takes the exact test.
+        q = self._q
+        if self._centred:
+            np.subtract(signals, self._centre, out=q)
+            np.multiply(q, self._scale, out=q)
+        else:
+            np.multiply(signals, self._scale, out=q)
+        if np.dot(q, q) <= 2.0**-1000 and not self._exact.size:
+            return
         if not ((self._lo <= signals) & (signals <= self._hi)).all():
             i = int(np.argmin((self._lo <= signals) & (signals <= self._hi)))
             value, unit = float(signals[i]), self._units[i]

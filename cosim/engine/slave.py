@@ -208,7 +208,6 @@ class FmuSlave(_SlaveBase):
                              modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
         self._loaded = True
         dll = self.fmu.dll
-        self._get, self._set, self._step = dll.fmi2GetReal, dll.fmi2SetReal, dll.fmi2DoStep
 
     # ---- life cycle ----------------------------------------------------------------------
     def _callbacks(self):
@@ -273,7 +272,7 @@ class FmuSlave(_SlaveBase):
         self.initialized = True
 
     def do_step(self, t: float, h: float) -> None:
-        status = self._step(self.fmu.component, t, h, 1)
+        status = self.fmu.dll.fmi2DoStep(self.fmu.component, t, h, 1)   # fmpy's argtypes convert t and h
         if status > FMI2_WARNING:
             raise CosimError(self.name, "fmi2DoStep", t, status, self.messages)
 
@@ -309,17 +308,27 @@ class FmuSlave(_SlaveBase):
                 shutil.rmtree(self.unzip_dir, ignore_errors=True)
 
     # ---- the hot loop --------------------------------------------------------------------
+    # The exchange calls go to the library's functions without ctypes argtypes, with their
+    # arguments made once as ctypes objects (the instance pointer, the arrays, the sizes; the
+    # step's times are c_double values set in place), which ctypes passes as they are. fmpy
+    # declares argtypes on its functions, and checking four arguments against them costs more
+    # than a native FMU's call itself (about 0.7 of 1.2 us per fmi2GetReal, `make bench`).
+    def _bare(self, function: str):
+        """``function`` of the loaded library as a new ctypes function object with no argtypes
+        (the dll's own, with fmpy's argtypes, stays as it is for fmpy's calls)."""
+        return self.fmu.dll[function]
+
     def _arrays(self, vrs: list[int]):
         from fmpy.fmi2 import fmi2Real, fmi2ValueReference
         n = len(vrs)
         vr_array = (fmi2ValueReference * n)(*vrs)
         values = (fmi2Real * n)()
         view = np.ctypeslib.as_array(values) if n else np.zeros(0)
-        return n, vr_array, values, view
+        return ctypes.c_size_t(n), vr_array, values, view
 
     def reader(self, vrs: list[int], signals: np.ndarray, index: np.ndarray) -> ReadCall:
         n, vr_array, values, view = self._arrays(vrs)
-        get, component, name, messages = self._get, self.fmu.component, self.name, self.messages
+        get, component, name, messages = self._bare("fmi2GetReal"), self._instance(), self.name, self.messages
 
         def read(t: float) -> None:
             status = get(component, vr_array, n, values)
@@ -330,7 +339,7 @@ class FmuSlave(_SlaveBase):
 
     def writer(self, vrs: list[int], signals: np.ndarray, index: np.ndarray) -> WriteCall:
         n, vr_array, values, view = self._arrays(vrs)
-        set_, component, name, messages = self._set, self.fmu.component, self.name, self.messages
+        set_, component, name, messages = self._bare("fmi2SetReal"), self._instance(), self.name, self.messages
 
         def write(t: float) -> None:
             view[:] = signals[index]
@@ -342,8 +351,8 @@ class FmuSlave(_SlaveBase):
     def derivative_writer(self, vrs: list[int], values: np.ndarray, index: np.ndarray) -> WriteCall:
         from fmpy.fmi2 import fmi2Integer
         n, vr_array, buffer, view = self._arrays(vrs)
-        order = (fmi2Integer * n)(*([1] * n))
-        set_derivatives, component = self.fmu.dll.fmi2SetRealInputDerivatives, self.fmu.component
+        order = (fmi2Integer * n.value)(*([1] * n.value))
+        set_derivatives, component = self._bare("fmi2SetRealInputDerivatives"), self._instance()
         name, messages = self.name, self.messages
 
         def write(t: float) -> None:
@@ -353,21 +362,28 @@ class FmuSlave(_SlaveBase):
                 raise CosimError(name, "fmi2SetRealInputDerivatives", t, status, messages)
         return write
 
+    def _instance(self) -> ctypes.c_void_p:
+        return ctypes.c_void_p(self.fmu.component)
+
     def raw_call(self, kind: str, vrs: list[int]) -> tuple:
-        """(ctypes function, component, vr array, n, value array) of a bare fmi2GetReal ("get")
-        or fmi2SetReal ("set"), for benchmarks that time the FMI calls alone: no status check."""
+        """(ctypes function, instance, vr array, n, value array) of the bare fmi2GetReal ("get")
+        or fmi2SetReal ("set") the hot loop makes, for benchmarks that time the FMI calls alone:
+        call as ``fn(instance, vrs, n, values)``; no status check."""
         n, vr_array, values, _ = self._arrays(vrs)
-        return (self._get if kind == "get" else self._set), self.fmu.component, vr_array, n, values
+        return self._bare("fmi2GetReal" if kind == "get" else "fmi2SetReal"), self._instance(), vr_array, n, values
 
     def raw_step(self) -> tuple:
-        """(fmi2DoStep, component), for benchmarks: call as ``fn(component, t, h, 1)``."""
-        return self._step, self.fmu.component
+        """(fmi2DoStep, instance, t, h) as the hot loop calls it, for benchmarks: set ``t.value``
+        and ``h.value`` [s], then call ``fn(instance, t, h, 1)``."""
+        return self._bare("fmi2DoStep"), self._instance(), ctypes.c_double(), ctypes.c_double()
 
     def stepper(self) -> StepCall:
-        do_step, component, name, messages = self._step, self.fmu.component, self.name, self.messages
+        do_step, component, name, messages = self._bare("fmi2DoStep"), self._instance(), self.name, self.messages
+        t_arg, h_arg = ctypes.c_double(), ctypes.c_double()
 
         def step(t: float, h: float) -> None:
-            status = do_step(component, t, h, 1)
+            t_arg.value, h_arg.value = t, h
+            status = do_step(component, t_arg, h_arg, 1)
             if status > FMI2_WARNING:
                 raise CosimError(name, "fmi2DoStep", t, status, messages)
         return step
