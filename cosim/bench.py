@@ -27,9 +27,11 @@ ratios are medians of the per-round ratios:
 - per call: one fmi2DoStep and one fmi2GetReal of all outputs of each FMU, through fmpy's
   FMU2Slave and as the bare ctypes call the master makes;
 - the same system on the native C FMUs (`--native-ssp`, default fmus/native/RailVehicle.ssp):
-  our master (Gauss-Seidel, Jacobi), the hand loop, libcosim with its observer, and the hand
-  loop's calls as a C program (`cosim.bench_c_loop`: dlopen, no master, no Python, the floor of
-  any host of these FMUs), with the native FMUs' per-call costs.
+  our master (Gauss-Seidel, Jacobi), the hand loop, libcosim with its observer, the hand
+  loop's calls as a C program (`cosim.bench_c_loop.CLoop`: dlopen, no master, no Python, the
+  floor of any host of these FMUs) and the same Gauss-Seidel step with no FMI at all
+  (`PlainCLoop`: the models' C called directly, values copied between their arrays; the floor
+  of the arithmetic), with the native FMUs' per-call costs.
 """
 from __future__ import annotations
 
@@ -448,16 +450,19 @@ def measure(ssp_path: Path, repeats: int, long_s: float, work: Path, log=print, 
         "trivial: hand loop Jacobi": lambda: hand["jacobi"].hand_loop(steps),
     }
     if native_ssp is not None:
-        # the same system on the native C FMUs: our master, the hand loop, and the C loop of the
-        # hand loop's calls (no master, no Python: the floor of any host of these FMUs)
-        from .bench_c_loop import CLoop
+        # the same system on the native C FMUs: our master, the hand loop, the C loop of the
+        # hand loop's calls (no master, no Python: the floor of any host of these FMUs) and the
+        # plain C loop of the same arithmetic (no FMI: the floor of the step itself)
+        from .bench_c_loop import CLoop, PlainCLoop
         hand["native"] = Loaded(native_ssp, work / "hand_native", "gauss-seidel")
         c_loop = CLoop(hand["native"], work / "c_loop")
+        plain_c = PlainCLoop(hand["native"], work / "plain_c_loop")
         contenders.update({
             "native: master GS": lambda: master_per_step(native_ssp, "gauss-seidel", long_s, overrides),
             "native: master Jacobi": lambda: master_per_step(native_ssp, "jacobi", long_s, overrides),
             "native: hand loop GS": lambda: hand["native"].hand_loop(steps),
             "native: C loop GS": lambda: c_loop.per_step(steps),
+            "native: plain C, no FMI": lambda: plain_c.per_step(steps),
         })
         children["native: libcosim + observer"] = LibcosimChild(native_ssp, True, h)
     for name, child in children.items():
@@ -507,8 +512,12 @@ RATIOS = (
     ("our master GS / monolithic reference", "master GS", "reference", None),
     ("our master GS: pythonfmu FMUs / native FMUs", "master GS", "native: master GS", None),
     ("our master Jacobi: pythonfmu FMUs / native FMUs", "master Jacobi", "native: master Jacobi", None),
-    ("native FMUs: our master GS / the C loop of the same calls (the floor)", "native: master GS",
+    ("native FMUs: our master GS / the C loop of the same calls (the floor of an FMI host)", "native: master GS",
      "native: C loop GS", None),
+    ("native FMUs: our master GS / plain C, no FMI (the floor of the arithmetic)", "native: master GS",
+     "native: plain C, no FMI", None),
+    ("native FMUs: the C loop of the FMI calls / plain C, no FMI (what the FMI layer costs a C host)",
+     "native: C loop GS", "native: plain C, no FMI", None),
     ("native FMUs: our master GS / hand loop of the same raw ctypes calls", "native: master GS",
      "native: hand loop GS", ("<=", GOAL_VS_BARE)),
     ("native FMUs: hand loop of raw ctypes calls / the C loop of the same calls", "native: hand loop GS",

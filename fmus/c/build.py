@@ -361,6 +361,12 @@ def fmi3_model_description(fmi2: ET.Element, token: str | None) -> ET.Element:
     return root
 
 
+def arithmetic_flags(platform: Platform = LINUX64) -> list[str]:
+    """The compiler options of `platform` that fix the binaries' arithmetic (language, optimization,
+    floating-point contraction): what another build of the same C must use to compute the same."""
+    return [f for f in platform.flags if f.startswith(("-std", "-O", "-ffp"))]
+
+
 def build_description(model: NativeModel, source_names: list[str], platform: Platform = LINUX64) -> ET.Element:
     """sources/buildDescription.xml of the FMI 3.0 variant: the C files, the language and the
     options the binaries are compiled with, the math library."""
@@ -368,7 +374,7 @@ def build_description(model: NativeModel, source_names: list[str], platform: Pla
     configuration = ET.SubElement(root, "BuildConfiguration", modelIdentifier=model.model_identifier,
                                   description="compile every C file of sources/ into one shared library; "
                                               "the headers are in sources/ too")
-    options = " ".join(f for f in platform.flags if f.startswith(("-std", "-O", "-ffp")))
+    options = " ".join(arithmetic_flags(platform))
     files = ET.SubElement(configuration, "SourceFileSet", language="C99", compilerOptions=options)
     for name in source_names:
         if name.endswith(".c"):
