@@ -27,11 +27,12 @@ ratios are medians of the per-round ratios:
 - per call: one fmi2DoStep and one fmi2GetReal of all outputs of each FMU, through fmpy's
   FMU2Slave and as the bare ctypes call the master makes;
 - the same system on the native C FMUs (`--native-ssp`, default fmus/native/RailVehicle.ssp):
-  our master (Gauss-Seidel, Jacobi), the hand loop, libcosim with its observer, the hand
+  our master (Gauss-Seidel, Jacobi), the hand loop, libcosim, the hand
   loop's calls as a C program (`cosim.bench_c_loop.CLoop`: dlopen, no master, no Python, the
   floor of any host of these FMUs) and the same Gauss-Seidel step with no FMI at all
   (`PlainCLoop`: the models' C called directly, values copied between their arrays; the floor
-  of the arithmetic), with the native FMUs' per-call costs.
+  of the arithmetic), with the native FMUs' per-call costs; libcosim without and with its
+  observer, and our master, against the per-step goals of the native FMUs (`NATIVE_GOALS`).
 """
 from __future__ import annotations
 
@@ -61,6 +62,11 @@ BENCH_STEP_S = 1e-3
 TRIVIAL = {"track": "TrivialTrack", "plant": "TrivialPlant", "controller": "TrivialController"}
 GOAL_VS_LIBCOSIM = 2.0   # libcosim / our master, per step, at least
 GOAL_VS_BARE = 1.5       # our master / bare FMI calls (trivial FMUs), per step, at most
+#: Per macro step on the native FMUs, at most [s] (absolute: they hold on this kind of machine
+#: only): (contender, goal, what it is).
+NATIVE_GOALS = (("native: master GS", 10e-6, "our master, Gauss-Seidel, every output recorded"),
+                ("native: libcosim + observer", 5e-6, "libcosim, an observer on every output"),
+                ("native: libcosim", 5e-6, "libcosim, no observer (its best case)"))
 
 
 # --- trivial FMUs ---------------------------------------------------------------------------
@@ -471,6 +477,7 @@ def measure(ssp_path: Path, repeats: int, long_s: float, work: Path, log=print, 
             "native: C loop GS": lambda: c_loop.per_step(steps),
             "native: plain C, no FMI": lambda: plain_c.per_step(steps),
         })
+        children["native: libcosim"] = LibcosimChild(native_ssp, False, h)
         children["native: libcosim + observer"] = LibcosimChild(native_ssp, True, h)
     for name, child in children.items():
         contenders[name] = (lambda c=child: c.per_step(steps))
@@ -531,6 +538,8 @@ RATIOS = (
      "native: C loop GS", None),
     ("native FMUs: libcosim + observer / our master Jacobi", "native: libcosim + observer",
      "native: master Jacobi", None),
+    ("native FMUs: libcosim, no observer / the C loop of the same calls", "native: libcosim",
+     "native: C loop GS", None),
 )
 
 
@@ -567,6 +576,22 @@ def report(m: dict) -> str:
             met = r >= value if op == ">=" else r <= value
             verdict = f"{op} {value:g}: " + ("met" if met else "**not met**")
         lines.append(f"| {label} | {r:.2f}x [{lo:.2f}-{hi:.2f}] | {_fmt_us(med[a])} / {_fmt_us(med[b])} | {verdict} |")
+    goals = [(name, goal, what) for name, goal, what in NATIVE_GOALS if name in rounds]
+    if goals:
+        lines += ["", "Goals of the native FMUs, per macro step (absolute times: they hold on this machine only):", "",
+                  "| contender | per step, median [quartiles] | goal | |", "| --- | --- | --- | --- |"]
+        for name, goal, what in goals:
+            q1, _, q3 = statistics.quantiles(rounds[name], n=4) if len(rounds[name]) > 1 else [med[name]] * 3
+            verdict = "met" if med[name] <= goal else "**not met**"
+            lines.append(f"| {what} | {_fmt_us(med[name])} [{_fmt_us(q1)}-{_fmt_us(q3)}] | <= {_fmt_us(goal)} | {verdict} |")
+        if "native: C loop GS" in med and "native: libcosim" in med:
+            # libcosim's own cost: its step on these FMUs less the same FMI calls made by plain C
+            lines.append("")
+            lines.append(f"libcosim's own cost per step on the native FMUs (libcosim - the C loop of the same "
+                         f"calls): {_fmt_us(med['native: libcosim'] - med['native: C loop GS'])} without an "
+                         f"observer, {_fmt_us(med['native: libcosim + observer'] - med['native: C loop GS'])} "
+                         f"with one; ours (our master GS - the C loop): "
+                         f"{_fmt_us(med['native: master GS'] - med['native: C loop GS'])}.")
     lines += ["", "| contender | per macro step |", "| --- | --- |"]
     for name, v in med.items():
         note = f" ({m['observed'][name]} variables observed)" if name in m["observed"] else ""
