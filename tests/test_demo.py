@@ -1,10 +1,14 @@
-"""The study as `make demo` runs it (`cosim compare`, every default: two vehicles, two scenarios,
-real and ideal actuator, error estimate, bandwidth and robustness studies), its numbers checked
-against independent computations: the figures recomputed with numpy from the CSVs the report
-wrote, the headline co-simulation against the monolithic reference, robustness conditions
-re-run here through the FMUs with their parameters set by hand, the error estimate against
-half-step runs made here, the gains against the design rule, and the worst-case verdict
-against the per-condition numbers."""
+"""The study as `make demo` runs it (`cosim compare`: two vehicles, two scenarios, real and
+ideal actuator, error estimate, bandwidth and robustness studies), on a shorter horizon and
+fewer seeds and bandwidths (DEMO_ARGS), its numbers checked against independent computations:
+the figures recomputed with numpy from the CSVs the report wrote, the headline co-simulation
+against the monolithic reference, robustness conditions re-run here through the FMUs with
+their parameters set by hand, the error estimate against half-step runs made here, the gains
+against the design rule, and the worst-case verdict against the per-condition numbers.
+
+CI runs `make demo` itself, every default, right after the tests; what this file checks, each
+number of the report against its own computation, holds at any size, so it runs the smallest
+study that still takes every path the assertions look at."""
 import json
 import math
 
@@ -31,6 +35,19 @@ REAL, IDEAL = "electro-mechanical, 10 kN, 10 Hz", "ideal"
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 #: Half the last digit the report prints an improvement with (0.1 %) [percentage points].
 REPORT_RESOLUTION_PP = 0.05
+
+#: The study's size. 3 s: every figure of the report is computed (Sperling's Wz needs 2 s of
+#: signal) and 2 s remain after the 1 s the report leaves out to show the start from rest's
+#: share (report_model.START_WINDOW_S); the report computes its figures from t = 0 whatever the
+#: horizon, so the independent runs here run the same 3 s. (EN 12299's 5 s blocks need longer
+#: runs: tests/test_report.py checks those.) Two seeds: seed 1 is the headline condition, seed 2
+#: another one. The bandwidths: the headline's 10 Hz, the two above it the physics assertion
+#: compares it with, and a low one.
+STOP_S = 3.0
+SEEDS = 2
+BANDWIDTHS_HZ = (0.5, 10.0, 20.0, 50.0)
+DEMO_ARGS = ["--stop-time", f"{STOP_S:g}", "--seeds", str(SEEDS),
+             "--bandwidths", ",".join(f"{b:g}" for b in BANDWIDTHS_HZ)]
 
 
 def _figures(passive: dict, active: dict) -> dict[str, float]:
@@ -65,7 +82,7 @@ def _vehicle_overrides(vehicle: str, speed_kmh: float, scenario: str, seed: int)
 def demo(fmu_dir, tmp_path_factory):
     ssp_path = write_system_ssp(fmu_dir)
     out = tmp_path_factory.mktemp("demo") / "report"
-    assert cosim_main(["compare", str(ssp_path), "--out", str(out), "--csv", "gz"]) == 0
+    assert cosim_main(["compare", str(ssp_path), "--out", str(out), "--csv", "gz", *DEMO_ARGS]) == 0
     summary = json.loads((out / "summary.json").read_text())
     entries = {(e["labels"]["vehicle"], e["labels"]["scenario"], e["labels"]["actuator"]): e for e in summary["scenarios"]}
     return ssp_path, out, summary, entries, (out / "report.md").read_text(encoding="utf-8")
@@ -79,7 +96,7 @@ def test_the_demo_runs_every_vehicle_scenario_and_actuator_completely(demo):
         if run_json.name != "summary.json":
             meta = json.loads(run_json.read_text())
             assert meta["status"] == "complete" and meta["config"]["algorithm"] == DEFAULT_ALGORITHM
-            assert meta["rows"] == round(10.0 / STUDY_STEP_S) + 1
+            assert meta["rows"] == round(STOP_S / STUDY_STEP_S) + 1
     pngs = list(out.rglob("*.png"))
     assert len(pngs) == 4 * 9 + 2 * 2            # per vehicle and scenario 9; per vehicle bandwidth, robustness
     assert all(p.read_bytes().startswith(PNG_SIGNATURE) and f"]({p.relative_to(out)})" in text for p in pngs)
@@ -100,7 +117,7 @@ def test_headline_figures_equal_numpy_on_the_csvs_and_the_monolithic_reference(d
     again = {}
     for label in ("passive", "active"):
         config = json.loads((out / e["files"][f"{label}_json"]).read_text())["config"]
-        again[label] = _columns(run_reference(RunConfig(ssp_path, stop_time=10.0, step_size=config["step_size_s"],
+        again[label] = _columns(run_reference(RunConfig(ssp_path, stop_time=STOP_S, step_size=config["step_size_s"],
                                                         algorithm=config["algorithm"], overrides=config["parameters"])))
     for f, value in _figures(again["passive"], again["active"]).items():
         symbol, stat = f.split(".")
@@ -129,7 +146,7 @@ def test_error_estimate_is_the_pair_again_at_half_the_step(demo):
     controller = {"law": 3, "C_front": e["controller"]["C_front_n_s_per_m"], "C_rear": e["controller"]["C_rear_n_s_per_m"],
                   "alpha": 0.5, "F_max": 1e4, "tau_s": 1 / (2 * math.pi * 10.0)}
     base = _vehicle_overrides("high_speed", preset("high_speed").V * 3.6, "german_high", 1)
-    half = {label: _columns(run_reference(RunConfig(ssp_path, stop_time=10.0, step_size=STUDY_STEP_S / 2,
+    half = {label: _columns(run_reference(RunConfig(ssp_path, stop_time=STOP_S, step_size=STUDY_STEP_S / 2,
                                                     algorithm=DEFAULT_ALGORITHM, overrides=base | {"controller": c})))
             for label, c in (("passive", {"law": 0}), ("active", controller))}
     for f, value in _figures(half["passive"], half["active"]).items():
@@ -149,8 +166,8 @@ def test_robustness_conditions_equal_runs_made_here_and_the_verdict_is_the_worst
         speeds = sorted({c["speed_kmh"] for c in conditions})
         line_kmh = v["line_speed_kmh"]
         # half, two thirds, five sixths of the line speed and the line speed, to 1 km/h
-        assert seeds == list(range(1, 9)) and speeds == [round(line_kmh * f) for f in (1 / 2, 2 / 3, 5 / 6, 1)]
-        assert len(conditions) == 8 * 4 * 2 and all(c["status"] == "complete" for c in conditions)
+        assert seeds == list(range(1, SEEDS + 1)) and speeds == [round(line_kmh * f) for f in (1 / 2, 2 / 3, 5 / 6, 1)]
+        assert len(conditions) == SEEDS * 4 * 2 and all(c["status"] == "complete" for c in conditions)
         for s in v["robustness"]:
             rows = [c for c in conditions if c["actuator"]["name"] == s["actuator"]["name"]]
             for f in FIGURES:
@@ -171,15 +188,16 @@ def test_robustness_conditions_equal_runs_made_here_and_the_verdict_is_the_worst
                 symbol, stat = f.split(".")
                 assert same["figures"][f] == pytest.approx(headline["main_table"][symbol][f"{stat}_improvement_pct"],
                                                            abs=1e-6)
-    # another condition re-run here through the FMUs, every parameter written out by hand
+    # another condition (another seed, another speed) re-run here through the FMUs, every
+    # parameter written out by hand
     coach = next(v for v in summary["vehicles"] if v["vehicle"]["name"] == "high_speed")
     five_sixths = round(coach["line_speed_kmh"] * 5 / 6)
     target = next(c for c in coach["conditions"]
-                  if (c["seed"], c["speed_kmh"], c["actuator"]["name"]) == (7, five_sixths, REAL))
-    base = _vehicle_overrides("high_speed", five_sixths, "paper_bounded", 7)
+                  if (c["seed"], c["speed_kmh"], c["actuator"]["name"]) == (SEEDS, five_sixths, REAL))
+    base = _vehicle_overrides("high_speed", five_sixths, "paper_bounded", SEEDS)
     C = coach["design"]["C_n_s_per_m"]
     active = {"law": 3, "C_front": C, "C_rear": C, "alpha": 0.5, "F_max": 1e4, "tau_s": 1 / (2 * math.pi * 10.0)}
-    runs = [_columns(run(RunConfig(ssp_path, stop_time=10.0, step_size=STUDY_STEP_S, algorithm=DEFAULT_ALGORITHM,
+    runs = [_columns(run(RunConfig(ssp_path, stop_time=STOP_S, step_size=STUDY_STEP_S, algorithm=DEFAULT_ALGORITHM,
                                    overrides=base | {"controller": c})))
             for c in ({"law": 0}, active)]
     for f, value in _figures(*runs).items():
@@ -190,7 +208,7 @@ def test_bandwidth_study_ends_at_the_headline_runs(demo):
     _, _, summary, entries, _ = demo
     for v in summary["vehicles"]:
         rows = {r["actuator"]["bandwidth_hz"]: r for r in v["bandwidth"]}
-        assert sorted(b for b in rows if b is not None) == [0.5, 1.0, 2.0, 5.0, 10.0, 20.0, 50.0]
+        assert sorted(b for b in rows if b is not None) == sorted(BANDWIDTHS_HZ)
         for bandwidth, actuator in ((10.0, REAL), (None, IDEAL)):   # None: the ideal one (JSON has no infinity)
             headline = entries[(v["vehicle"]["name"], "paper_bounded", actuator)]
             for f in FIGURES:
