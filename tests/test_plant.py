@@ -94,14 +94,14 @@ def test_static_cross_level_shifts_by_r0_theta():
     assert np.allclose(x_static[DOF_NAMES.index("y_c")], p.r0 * 0.002, rtol=1e-9)
 
 
-def _piecewise_linear_input(t, knots, values):
-    return np.array([np.interp(t, knots, values[:, i]) for i in range(values.shape[1])])
-
-
 @pytest.mark.parametrize("name", PRESETS)
 def test_exact_discretization_matches_solve_ivp(name):
     """A forced response (actuator forces and track inputs, piecewise linear in time) from
-    the exact discretization with first-order hold, against a tight-tolerance ODE solver."""
+    the exact discretization with first-order hold, against a tight-tolerance ODE solver run
+    from knot to knot: within an interval the input is linear and the solution smooth, so an
+    explicit Runge-Kutta of order 8 meets its tolerance there in a few steps (one solver over
+    the whole span steps over the input's kinks: Radau took 150 000 right-hand sides for the
+    same accuracy)."""
     p = plant.preset(name)
     ss = plant.state_space(p)
     rng = np.random.default_rng(3)
@@ -121,11 +121,17 @@ def test_exact_discretization_matches_solve_ivp(name):
         xs.append(x)
     xs = np.array(xs)
 
-    sol = solve_ivp(lambda t, x: ss.A @ x + ss.B @ _piecewise_linear_input(t, knots, values),
-                    (0, knots[-1]), np.zeros(ss.A.shape[0]), method="Radau", t_eval=knots,
-                    rtol=1e-11, atol=1e-15, max_step=h / 4)
-    scale = np.abs(sol.y).max(axis=1, keepdims=True) + 1e-300
-    assert np.max(np.abs(xs.T - sol.y) / scale) < 1e-6
+    x = np.zeros(ss.A.shape[0])
+    ys = [x]
+    for k in range(knots.size - 1):
+        t_k, Bu, Bslope = knots[k], ss.B @ values[k], ss.B @ ((values[k + 1] - values[k]) / h)
+        sol = solve_ivp(lambda t, x: ss.A @ x + Bu + (t - t_k) * Bslope, (t_k, knots[k + 1]), x, method="DOP853",
+                        rtol=1e-12, atol=1e-16)
+        x = sol.y[:, -1]
+        ys.append(x)
+    ys = np.array(ys).T
+    scale = np.abs(ys).max(axis=1, keepdims=True) + 1e-300
+    assert np.max(np.abs(xs.T - ys) / scale) < 1e-6
 
 
 def test_track_ramp_mode_equals_first_order_hold_with_the_rate_inputs():
