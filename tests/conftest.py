@@ -61,6 +61,33 @@ def fmu_dir(tmp_path_factory) -> Path:
     return dest
 
 
+def _one_pixel_png() -> bytes:
+    """A valid PNG of one grey pixel (signature, IHDR, IDAT, IEND, each chunk with its CRC)."""
+    import struct
+    import zlib
+
+    def chunk(kind: bytes, data: bytes) -> bytes:
+        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
+    return (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", 1, 1, 8, 0, 0, 0, 0))
+            + chunk(b"IDAT", zlib.compress(b"\x00\x80")) + chunk(b"IEND", b""))
+
+
+ONE_PIXEL_PNG = _one_pixel_png()
+
+
+@pytest.fixture
+def unrasterized_plots(monkeypatch):
+    """The report's plots built as always (figure, axes, every line and label) but not
+    rasterized: each PNG file is ONE_PIXEL_PNG. For tests of what a report writes, names and
+    references, not of how a plot looks: rasterizing (matplotlib's savefig: layout, drawing,
+    PNG encoding) is about 0.4 s a plot, most of a small report's time. The plots themselves
+    are rasterized and checked in tests/test_report.py (test_pngs_are_valid_and_referenced:
+    every scenario plot, sized and not blank), tests/test_compare.py (the bandwidth and
+    robustness plots) and by `make demo` in CI."""
+    from cosim.study.output import report_plots
+    monkeypatch.setattr(report_plots, "_png", lambda fig: ONE_PIXEL_PNG)
+
+
 class OpenFmu(FmuSlave):
     """An instantiated FMU for tests: the project's one FMU wrapper, plus name-based start
     values and fmpy's FMU2Slave methods as ``slave`` for calls the tests make one by one."""

@@ -278,7 +278,7 @@ def test_controller_summary_gives_the_equivalent_skyhook_and_the_sway_damping_it
     assert f"{c['passive_sway_damping_ratio']:.3f} → {c['sway_damping_ratio']:.3f}" in text
 
 
-def test_the_error_estimate_is_the_move_of_each_figure_at_half_the_step(runs, fmu_dir, tmp_path):
+def test_the_error_estimate_is_the_move_of_each_figure_at_half_the_step(runs, fmu_dir, tmp_path, unrasterized_plots):
     title, passive, active = runs[1]                  # 3 s, German high
     system_ssp = write_system_ssp(fmu_dir)
     track = SCENARIOS[1][1]
@@ -326,7 +326,7 @@ def _scaled(run, factors: dict[str, float]):
     return data
 
 
-def test_verdict_threshold_with_constructed_improvements(runs, tmp_path):
+def test_verdict_threshold_with_constructed_improvements(runs, tmp_path, unrasterized_plots):
     """Active = passive scaled: 70 %, 61 %, 59 %, 50 %, 0 % and -20 % improvement."""
     title, passive, active = runs[0]
     factors = {"y_c": 0.30, "psi_c": 0.39, "theta_c": 0.41, "a_y_c": 0.50, "a_psi_c": 1.20}
@@ -356,6 +356,9 @@ def test_verdict_threshold_with_constructed_improvements(runs, tmp_path):
 
 
 # --- files, header, partial runs -----------------------------------------------------------
+# The plots are rasterized in `written` (checked here, below) and in the partial runs' report
+# (a run cut short, a run with no samples); the other reports of this file, written for their
+# tables, files and words, take `unrasterized_plots` (tests/conftest.py).
 
 def test_pngs_are_valid_and_referenced(written):
     import matplotlib.image
@@ -471,7 +474,7 @@ def test_a_passive_run_that_is_not_passive_is_flagged(runs):
     assert all(report.main_table[s].ptp_improvement_pct == 0.0 for s in SYMBOLS)
 
 
-def test_scenarios_with_the_same_title_get_their_own_files(runs, tmp_path):
+def test_scenarios_with_the_same_title_get_their_own_files(runs, tmp_path, unrasterized_plots):
     _, passive, active = runs[1]
     write_report([("Same, title", passive, active), ("same title", passive, active)], tmp_path, {})
     first, second = json.loads((tmp_path / "summary.json").read_text())["scenarios"]
@@ -481,7 +484,7 @@ def test_scenarios_with_the_same_title_get_their_own_files(runs, tmp_path):
     assert not list(tmp_path.rglob("*.csv*"))          # no CSV unless asked
 
 
-def test_a_rerun_leaves_only_what_the_new_report_references(runs, tmp_path):
+def test_a_rerun_leaves_only_what_the_new_report_references(runs, tmp_path, unrasterized_plots):
     """A second report into the same folder, with other scenarios and no CSV: the first one's
     files are gone, a file of the user's stays, and every file left is referenced."""
     _, passive, active = runs[1]
@@ -500,7 +503,7 @@ def test_a_rerun_leaves_only_what_the_new_report_references(runs, tmp_path):
     assert sorted(summary["written"] + ["notes.txt"]) == left
 
 
-def test_compressed_csvs_read_back_as_the_plain_ones(runs, tmp_path):
+def test_compressed_csvs_read_back_as_the_plain_ones(runs, tmp_path, unrasterized_plots):
     _, passive, active = runs[1]
     write_report([("Plain", passive, active)], tmp_path / "plain", {}, csv="plain")
     write_report([("Plain", passive, active)], tmp_path / "gz", {}, csv="gz")
