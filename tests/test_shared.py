@@ -67,7 +67,7 @@ def test_cosim_run_reconciles_and_refuses(system_ssp, tmp_path, capsys):
     assert "V is one value for the system" in capsys.readouterr().err
 
 
-def test_compare_refuses_a_speed_at_or_above_a_critical_speed(system_ssp, tmp_path, capsys):
+def test_compare_refuses_a_speed_at_or_above_a_critical_speed(system_ssp, tmp_path, capsys, unrasterized_plots):
     args = ["compare", str(system_ssp), "--vehicle", "high_speed", "--scenario", "german_high", "--stop", "0.05",
             "--out", str(tmp_path / "report")]
     # high_speed hunts at 757.1 km/h passive, at 753.2 km/h with its design gains on an ideal actuator
@@ -77,7 +77,9 @@ def test_compare_refuses_a_speed_at_or_above_a_critical_speed(system_ssp, tmp_pa
     assert cosim_main(args + ["--speed", "755"]) == 2   # the passive vehicle holds, the controller's loop does not
     assert "is not allowed for the active (paper law, C_front = " in capsys.readouterr().err   # the gains it used
     assert not (tmp_path / "report").exists()
-    assert cosim_main(args) == 0   # its own running speed, 300 km/h
+    # its own running speed, 300 km/h, is not refused: the headline runs and the report, without
+    # the many-run studies (the check above comes before any of them)
+    assert cosim_main(args + ["--seeds", "0", "--bandwidths", "", "--no-error-estimate"]) == 0
 
 
 def _rows(folder):
@@ -87,7 +89,8 @@ def _rows(folder):
 
 def test_a_sweep_over_speed_moves_the_track_and_the_passive_run_with_it(system_ssp, tmp_path):
     study = StudyConfig(system_ssp, scenarios=("german_high",), stop_time=0.5, vehicle="high_speed")
-    sweep(study, ["plant.V=60,70,215"], tmp_path, engine="reference", echo=lambda s: None)
+    # in this process, no plots: what is checked here is which values the runs got
+    sweep(study, ["plant.V=60,70,215"], tmp_path, engine="reference", workers=0, plots=False, echo=lambda s: None)
     rows = _rows(tmp_path)
     assert [r["status"] for r in rows] == ["complete", "complete", "unstable"]   # 215 m/s: above 210.3 m/s
     for row, V in zip(rows[:2], (60.0, 70.0)):
