@@ -55,7 +55,7 @@ def _check_row(row, passive, active):
 def test_sweep_rows_equal_independent_runs(system_ssp, tmp_path):
     study = StudyConfig(system_ssp, scenarios=("paper_bounded",), stop_time=1.0)
     sweep(study, ["controller.C_front+controller.C_rear=6e5,1.5e6", "controller.alpha=0.5"], tmp_path,
-          engine="cosim", workers=0, **QUIET)
+          engine="cosim", workers=0, plots=False, **QUIET)   # the plots: test_sweep_from_the_command_line
     rows = _rows(tmp_path)
     assert [(float(r["controller.C_front + controller.C_rear"]), float(r["controller.alpha"])) for r in rows] \
         == [(6e5, 0.5), (1.5e6, 0.5)]
@@ -79,10 +79,13 @@ def test_every_row_is_compared_with_the_passive_run_on_its_own_track_and_speed(s
     rows, passives = _rows(tmp_path), _rows(tmp_path, "passive.csv")
     assert len(rows) == 8 and len(passives) == 4
     assert {(p["track.seed"], p["speed [km/h]"]) for p in passives} == {(s, v) for s in "12" for v in ("200", "300")}
+    passive_runs = {}   # (seed, speed [m/s]): the passive run, made here once for the two gains on it
     for row in rows:
         seed, speed = int(row["track.seed"]), float(row["speed [km/h]"]) / 3.6
         C = float(row["controller.C_front + controller.C_rear"])
-        passive = _reference(system_ssp, 0.6, {"law": 0}, seed, speed, "german_high")
+        if (seed, speed) not in passive_runs:
+            passive_runs[seed, speed] = _reference(system_ssp, 0.6, {"law": 0}, seed, speed, "german_high")
+        passive = passive_runs[seed, speed]
         active = _reference(system_ssp, 0.6, {"C_front": C, "C_rear": C}, seed, speed, "german_high")
         _check_row(row, passive, active)
         mine = passives[int(row["passive"])]
