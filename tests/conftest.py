@@ -75,8 +75,7 @@ def _one_pixel_png() -> bytes:
 ONE_PIXEL_PNG = _one_pixel_png()
 
 
-@pytest.fixture
-def unrasterized_plots(monkeypatch):
+def _unrasterized_plots():
     """The report's plots built as always (figure, axes, every line and label) but not
     rasterized: each PNG file is ONE_PIXEL_PNG. For tests of what a report writes, names and
     references, not of how a plot looks: rasterizing (matplotlib's savefig: layout, drawing,
@@ -85,7 +84,14 @@ def unrasterized_plots(monkeypatch):
     every scenario plot, sized and not blank), tests/test_compare.py (the bandwidth and
     robustness plots) and by `make demo` in CI."""
     from cosim.study.output import report_plots
-    monkeypatch.setattr(report_plots, "_png", lambda fig: ONE_PIXEL_PNG)
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(report_plots, "_png", lambda fig: ONE_PIXEL_PNG)
+        yield
+
+
+#: `_unrasterized_plots` for one test, and for a module's fixtures (a study computed once per file).
+unrasterized_plots = pytest.fixture(_unrasterized_plots, name="unrasterized_plots")
+unrasterized_plots_module = pytest.fixture(_unrasterized_plots, scope="module", name="unrasterized_plots_module")
 
 
 class OpenFmu(FmuSlave):

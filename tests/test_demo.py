@@ -79,7 +79,9 @@ def _vehicle_overrides(vehicle: str, speed_kmh: float, scenario: str, seed: int)
 
 
 @pytest.fixture(scope="module")
-def demo(fmu_dir, tmp_path_factory):
+def demo(fmu_dir, tmp_path_factory, unrasterized_plots_module):
+    # the plots as one-pixel PNGs: this file checks the report's numbers, files and links; the
+    # plots' pixels are checked where tests/conftest.py's unrasterized_plots says
     ssp_path = write_system_ssp(fmu_dir)
     out = tmp_path_factory.mktemp("demo") / "report"
     assert cosim_main(["compare", str(ssp_path), "--out", str(out), "--csv", "gz", *DEMO_ARGS]) == 0
