@@ -80,9 +80,9 @@ def _unrasterized_plots():
     rasterized: each PNG file is ONE_PIXEL_PNG. For tests of what a report writes, names and
     references, not of how a plot looks: rasterizing (matplotlib's savefig: layout, drawing,
     PNG encoding) is about 0.4 s a plot, most of a small report's time. The plots themselves
-    are rasterized and checked in tests/test_report.py (test_pngs_are_valid_and_referenced:
-    every scenario plot, sized and not blank), tests/test_compare.py (the bandwidth and
-    robustness plots) and by `make demo` in CI."""
+    are rasterized in tests/test_report.py (every scenario plot, checked sized and not blank by
+    test_pngs_are_valid_and_referenced, and those of runs cut short), in tests/test_compare.py
+    (the bandwidth and robustness plots too) and by `make demo` in CI."""
     from cosim.study.output import report_plots
     with pytest.MonkeyPatch.context() as patch:
         patch.setattr(report_plots, "_png", lambda fig: ONE_PIXEL_PNG)
