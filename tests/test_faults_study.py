@@ -51,8 +51,10 @@ def test_a_study_refuses_a_bad_seed(system_ssp, tmp_path, capsys, command, seed)
 @pytest.mark.parametrize("engine", ["cosim", "reference"])
 def test_a_sweep_point_the_fmu_refuses_is_a_row_with_the_fmus_reason(system_ssp, tmp_path, capsys, engine):
     out = tmp_path / "sweep"
+    # in this process (a refused run is a result like any other: tests/test_cluster.py has
+    # results from workers), with the plots, which draw the refused point's missing figures
     assert cli.main(["sweep", str(system_ssp), "--stop", "0.1", "--out", str(out), "--engine", engine,
-                     "--vary", "controller.F_max=0,5000"]) == 0
+                     "--workers", "0", "--vary", "controller.F_max=0,5000"]) == 0
     md = (out / "sweep.md").read_text()
     assert "| 0 |" in md and "refused" in md and "component 'controller'" in md
     assert "F_max = 0.0 is not allowed: must be > 0" in md
