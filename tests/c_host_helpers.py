@@ -3,10 +3,12 @@ FMU's run, running it and reading its output. The host and its spec format are d
 c_host.c; tests/test_interop_c_host.py compares its numbers with fmpy's."""
 from __future__ import annotations
 
+import importlib.metadata
 import json
 import os
 import shutil
 import subprocess
+import sys
 import zipfile
 from pathlib import Path
 
@@ -244,6 +246,63 @@ def cached_venv(label: str, base: str, pins: list[str]) -> Path:
                            "--disable-pip-version-check", "--only-binary=:all:", *pins],
                           capture_output=True, text=True, timeout=1200)
     assert done.returncode == 0, f"pip could not install {pins}:\n{done.stderr[-3000:]}"
+    partial = marker.with_suffix(".partial")
+    partial.write_text(recipe)
+    os.replace(partial, marker)
+    return folder / "bin" / "python"
+
+
+def requirement_closure(names: list[str]) -> dict[str, importlib.metadata.Distribution]:
+    """The distributions `names` and everything they require (no extras), as installed in this
+    environment, by canonical name."""
+    from packaging.requirements import Requirement
+    from packaging.utils import canonicalize_name
+    found: dict[str, importlib.metadata.Distribution] = {}
+    todo = list(names)
+    while todo:
+        name = canonicalize_name(todo.pop())
+        if name in found:
+            continue
+        found[name] = importlib.metadata.distribution(name)
+        for line in found[name].requires or []:
+            requirement = Requirement(line)
+            if requirement.marker is None or requirement.marker.evaluate({"extra": ""}):
+                todo.append(requirement.name)
+    return found
+
+
+def venv_of_installed(label: str, names: list[str]) -> Path:
+    """The python of a venv (no pip) from this interpreter's base installation that holds the
+    distributions `names` and their requirements, copied from this environment's site-packages
+    (the same versions and files the tests run, without pip and the package index; hard links
+    where the file system allows), and nothing else; made once under build/ and reused while
+    the versions are the same. A file a distribution installed outside site-packages (a console
+    script) is not copied."""
+    closure = requirement_closure(names)
+    base = str(Path(sys.base_prefix) / "bin" / f"python{sys.version_info[0]}.{sys.version_info[1]}")
+    recipe = json.dumps({"base": base, "copied": {name: d.version for name, d in sorted(closure.items())}})
+    folder = ROOT / "build" / "fmu-python-venvs" / (label + "-" + "-".join(
+        f"{name}{closure[name].version}" for name in names))
+    marker = folder / "recipe.json"
+    if marker.is_file() and marker.read_text() == recipe:
+        return folder / "bin" / "python"
+    shutil.rmtree(folder, ignore_errors=True)
+    subprocess.run([base, "-m", "venv", "--without-pip", str(folder)], check=True, capture_output=True, timeout=300)
+    site = Path(subprocess.run([str(folder / "bin" / "python"), "-I", "-c",
+                                "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
+                               check=True, capture_output=True, text=True).stdout.strip())
+    for dist in closure.values():
+        origin = Path(dist.locate_file("")).resolve()
+        for file in dist.files or []:
+            source = Path(dist.locate_file(file)).resolve()
+            if origin not in source.parents or not source.is_file():
+                continue
+            target = site / source.relative_to(origin)
+            target.parent.mkdir(parents=True, exist_ok=True)
+            try:
+                os.link(source, target)           # a hard link where the file system allows: instant
+            except OSError:
+                shutil.copy2(source, target)
     partial = marker.with_suffix(".partial")
     partial.write_text(recipe)
     os.replace(partial, marker)

@@ -2,8 +2,8 @@
 the repository (docs/native.md, "Hosts"):
 
 - fmpy in a venv that holds fmpy and its own requirements only: no scipy, not the project
-  (made once under build/ like the other test venvs, `c_host_helpers.cached_venv`), FMI 2.0 and
-  FMI 3.0;
+  (made once under build/ like the other test venvs, from this environment's installed copies:
+  `c_host_helpers.venv_of_installed`), FMI 2.0 and FMI 3.0;
 - the project's C host (tests/interop/c_host.c, an FMI 2.0 host) with PATH as its whole
   environment: no Python anywhere; and the same host compiled for Windows with mingw-w64,
   running the win64 DLLs under Wine (skipped, with the reason, without either);
@@ -17,17 +17,15 @@ native FMUs: nothing else that could round differently), except libcosim, whose 
 """
 from __future__ import annotations
 
-import importlib.metadata
 import shutil
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from c_host_helpers import (RUNS, STEPS, cached_venv, cases_and_specs, compile_c_host, parse, run_fmpy_host,
-                            run_host)
+from c_host_helpers import (RUNS, STEPS, cases_and_specs, compile_c_host, parse, requirement_closure,
+                            run_fmpy_host, run_host, venv_of_installed)
 from cosim.engine.master import RunConfig, run
 from fmus.c import build
 from cosim.study.model.system import SSP_STEP_S, write_system_ssp
@@ -64,18 +62,21 @@ def in_process(native_cases) -> dict:
 
 @pytest.fixture(scope="module")
 def fmpy_only_venv() -> Path:
-    """A venv with this session's fmpy version and what fmpy itself requires, nothing else."""
-    return cached_venv("fmpy-only", str(Path(sys.base_prefix) / "bin" / f"python{sys.version_info[0]}."
-                                        f"{sys.version_info[1]}"),
-                       [f"fmpy=={importlib.metadata.version('fmpy')}"])
+    """A venv with this session's fmpy and what fmpy itself requires, nothing else."""
+    return venv_of_installed("fmpy-only", ["fmpy"])
 
 
 def test_the_fmpy_venv_has_no_scipy_and_no_project(fmpy_only_venv, tmp_path):
-    probe = ("import importlib.util as u; print(*(u.find_spec(m) is not None "
-             "for m in ('fmpy', 'scipy', 'fmus', 'cosim', 'plant', 'controller', 'pythonfmu')))")
+    probe = ("import importlib.util as u, importlib.metadata as md; print(*(u.find_spec(m) is not None "
+             "for m in ('fmpy', 'scipy', 'fmus', 'cosim', 'plant', 'controller', 'pythonfmu'))); "
+             "print(*sorted(d.metadata['Name'].lower().replace('_', '-') for d in md.distributions()))")
     done = subprocess.run([str(fmpy_only_venv), "-I", "-c", probe], capture_output=True, text=True, env=CLEAN_ENV,
                           cwd=outside_the_repository(tmp_path), check=True)
-    assert done.stdout.split() == ["True"] + ["False"] * 6, done.stdout
+    found, distributions = done.stdout.splitlines()
+    assert found.split() == ["True"] + ["False"] * 6, done.stdout
+    # exactly fmpy and its requirements (numpy among them), as installed here
+    assert distributions.split() == sorted(requirement_closure(["fmpy"])), distributions
+    assert "numpy" in distributions.split() and "scipy" not in distributions.split()
 
 
 @pytest.mark.parametrize("version", ["2.0", "3.0"])
