@@ -167,24 +167,33 @@ class PythonFlavour:
         s.enter_initialization_mode()
         s.exit_initialization_mode()
 
-    def set(self, vrs, values):
-        self.slave.set_real(vrs, values)
-
-    def set_derivatives(self, vrs, values):
-        self.slave.set_real_input_derivatives(vrs, [1] * len(vrs), values)
-
-    def get(self, vrs):
-        return self.slave.get_real(vrs)
-
-    def step(self, t, h):
-        self.slave.do_step(t, h)
+    def run(self, inputs, outputs, u, steps_s, derivatives):
+        """The calls the pythonfmu FMU's binary makes on this slave, one by one."""
+        s = self.slave
+        ins = [self.vr[n] for n in inputs]
+        outs = [self.vr[n] for n in outputs]
+        orders = [1] * len(ins)
+        rows, t = [], 0.0
+        for k, h in enumerate(steps_s.tolist()):
+            s.set_real(ins, u[k].tolist())
+            if derivatives is not None:
+                s.set_real_input_derivatives(ins, orders, derivatives[k].tolist())
+            rows.append(s.get_real(outs))
+            s.do_step(t, h)
+            t += h
+        s.set_real(ins, u[len(steps_s)].tolist())
+        rows.append(s.get_real(outs))
+        return np.array(rows)
 
     def close(self):
         pass
 
 
 class NativeFlavour:
-    """A native FMU through fmpy."""
+    """A native FMU through fmpy's loaded library, with the exchange calls our master makes
+    (`FmuSlave.reader`/`writer`/`derivative_writer`/`stepper`: the same fmi2SetReal,
+    fmi2SetRealInputDerivatives, fmi2GetReal and fmi2DoStep, each status checked, without
+    fmpy's per-call argument conversion, which cost more than the native FMU's step)."""
 
     def __init__(self, fmu: Path, name: str = "native"):
         self.f = FmuSlave(name, fmu)
@@ -194,17 +203,31 @@ class NativeFlavour:
     def init(self, integers: dict, reals: dict, stop_time: float):
         self.f.initialize(0.0, stop_time, {**integers, **reals})
 
-    def set(self, vrs, values):
-        self.f.fmu.setReal(vrs, values)
-
-    def set_derivatives(self, vrs, values):
-        self.f.fmu.setRealInputDerivatives(vrs, [1] * len(vrs), values)
-
-    def get(self, vrs):
-        return self.f.fmu.getReal(vrs)
-
-    def step(self, t, h):
-        self.f.do_step(t, h)
+    def run(self, inputs, outputs, u, steps_s, derivatives):
+        ins, outs = np.zeros(len(inputs)), np.zeros(len(outputs))
+        d_ins = np.zeros(len(inputs))
+        write = self.f.writer([self.vr[n] for n in inputs], ins, np.arange(len(inputs)))
+        write_derivatives = None if derivatives is None else \
+            self.f.derivative_writer([self.vr[n] for n in inputs], d_ins, np.arange(len(inputs)))
+        read = self.f.reader([self.vr[n] for n in outputs], outs, np.arange(len(outputs)))
+        step = self.f.stepper()
+        rows = np.empty((len(steps_s) + 1, len(outputs)))
+        t = 0.0
+        for k, h in enumerate(steps_s.tolist()):
+            ins[:] = u[k]
+            write(t)
+            if write_derivatives is not None:
+                d_ins[:] = derivatives[k]
+                write_derivatives(t)
+            read(t)
+            rows[k] = outs
+            step(t, h)
+            t += h
+        ins[:] = u[len(steps_s)]
+        write(t)
+        read(t)
+        rows[len(steps_s)] = outs
+        return rows
 
     def close(self):
         self.f.free()
@@ -217,22 +240,10 @@ def drive(flavour, inputs: list[str], outputs: list[str], u: np.ndarray, steps_s
     `integers` may hold String parameters too (their values are str)."""
     stop = float(np.sum(steps_s))
     flavour.init(integers, reals, stop * (1 + 1e-12))
-    ins = [flavour.vr[n] for n in inputs]
-    outs = [flavour.vr[n] for n in outputs]
-    rows, t = [], 0.0
     try:
-        for k, h in enumerate(steps_s):
-            flavour.set(ins, u[k].tolist())
-            if derivatives is not None:
-                flavour.set_derivatives(ins, derivatives[k].tolist())
-            rows.append(flavour.get(outs))
-            flavour.step(t, float(h))
-            t += float(h)
-        flavour.set(ins, u[len(steps_s)].tolist())
-        rows.append(flavour.get(outs))
+        return flavour.run(inputs, outputs, u, steps_s, derivatives)
     finally:
         flavour.close()
-    return np.array(rows)
 
 
 def markdown_table(comparisons: list[Comparison]) -> str:

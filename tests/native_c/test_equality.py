@@ -45,14 +45,26 @@ TABLE = []   # every case's comparison, for the equality table
 
 def plant_inputs(vehicle: plant.VehicleParameters, times: np.ndarray, seed: int) -> np.ndarray:
     """(len(times), 18): actuator forces of a few kN, and the German high spectrum under the
-    four wheelsets of this vehicle (the track library's TrackInput)."""
+    four wheelsets of this vehicle (the track library's TrackInput: `track_outputs`)."""
     track = track_from_parameters({"spectrum": 2, "seed": seed, "V": vehicle.V, "l": vehicle.l,
                                    "l1": vehicle.l1, "b": vehicle.b}, stop_time_s=float(times[-1]))
     u = np.zeros((times.size, len(PLANT_INPUTS)))
     u[:, 0] = 3.0e3 * np.sin(2 * math.pi * 0.9 * times) + 1.0e3 * np.sin(2 * math.pi * 4.3 * times + 1.0)
     u[:, 1] = -2.5e3 * np.sin(2 * math.pi * 1.1 * times + 0.4) + 8.0e2 * np.sin(2 * math.pi * 6.1 * times)
-    u[:, 2:] = np.array([track.outputs_at(t) for t in times])
+    u[:, 2:] = track_outputs(track, times)
     return u
+
+
+def track_outputs(track, times: np.ndarray) -> np.ndarray:
+    """(len(times), 16): `track.outputs_at(t)` at every time, in one evaluation of the profile
+    (outputs_at takes one time; 20 000 calls cost more than a run of the plant). Checked equal
+    to outputs_at, bit for bit, at every 500th time."""
+    samples = track.profile.evaluate(track.positions_at(times[:, None]))     # (time, wheelset, quantity)
+    factor = track.scale * np.array([1.0, 1.0, track.speed_m_per_s, track.speed_m_per_s])
+    out = (samples * factor).transpose(0, 2, 1).reshape(times.size, -1)     # grouped by quantity, as outputs_at
+    for k in range(0, times.size, 500):
+        assert np.array_equal(out[k], track.outputs_at(times[k])), k
+    return out
 
 
 PLANT_CASES = {
@@ -70,12 +82,19 @@ PLANT_CASES = {
 }
 
 
+#: Steps each size of a variable-step run is held for (see `steps_of`).
+HOLD_STEPS = 10
+
+
 def steps_of(variable: bool) -> np.ndarray:
-    """10 s of steps: the study's, or ten sizes in turn from 0.5 to 0.95 ms (more sizes than the
-    plant's cache of 8, so sizes leave it and come back)."""
+    """10 s of steps: the study's, or ten sizes in turn from 0.5 to 0.95 ms, each held for
+    HOLD_STEPS steps. A size comes back after nine others, more than the plant's cache of 8
+    holds: every change of size misses the cache and computes the size's matrices again (about
+    1400 times in each flavour; a change at every step computed the same ten matrices 14 000
+    times, nine tenths of the test's time), and the steps between changes hit it."""
     if not variable:
         return np.full(int(round(RUN_S / STUDY_STEP_S)), STUDY_STEP_S)
-    cycle = STUDY_STEP_S * (1.0 + 0.1 * np.arange(10))
+    cycle = np.repeat(STUDY_STEP_S * (1.0 + 0.1 * np.arange(10)), HOLD_STEPS)
     return np.resize(cycle, int(RUN_S / cycle.mean()))
 
 
