@@ -1,4 +1,4 @@
-"""Shared fixtures: the FMUs are built once per test session from the current sources.
+"""Shared fixtures: the FMUs are built once per test run from the current sources (`built_once`).
 
 One BLAS thread in this process and in every process it starts (the C host, the libcosim
 child, Dask's workers), set here before numpy is first imported: the number of threads a BLAS
@@ -26,6 +26,7 @@ from pathlib import Path  # noqa: E402  (after the environment is set)
 
 import pytest  # noqa: E402
 
+from built_once import built_once  # noqa: E402
 from cosim.engine.slave import FmuSlave  # noqa: E402
 from fmus import build  # noqa: E402
 
@@ -49,16 +50,16 @@ signal.signal(signal.SIGTERM, _stop_the_session)
 
 @pytest.fixture(scope="session")
 def pyfmi2cs_so(tmp_path_factory) -> Path:
-    """Our FMI binary for Python slaves (fmus/pythonfmu_binary), compiled once per session."""
+    """Our FMI binary for Python slaves (fmus/pythonfmu_binary), compiled once per run."""
     from fmus.pythonfmu_binary.build import build_library
-    return build_library(tmp_path_factory.mktemp("pyfmi2cs") / "pyfmi2cs.so")
+    return built_once(tmp_path_factory, "pyfmi2cs", lambda folder: build_library(folder / "pyfmi2cs.so")) \
+        / "pyfmi2cs.so"
 
 
 @pytest.fixture(scope="session")
 def fmu_dir(tmp_path_factory) -> Path:
-    dest = tmp_path_factory.mktemp("fmus")
-    build.build_all(dest)
-    return dest
+    """The pythonfmu FMUs, built once per run."""
+    return built_once(tmp_path_factory, "fmus", build.build_all)
 
 
 class OpenFmu(FmuSlave):
