@@ -234,16 +234,20 @@ def run_fmpy_host(python: Path | str, specs: list[str], env: dict) -> subprocess
 def cached_venv(label: str, base: str, pins: list[str]) -> Path:
     """The python of a venv made from the interpreter `base` with exactly `pins` installed (pip
     from the package index, wheels only), made once under build/ (ignored by git) and reused
-    while its recipe is the same: recipe.json, written last, marks a complete venv."""
+    while its recipe is the same: recipe.json, written last, marks a complete venv.
+
+    The venv has no pip of its own: this session's pip installs into it (`--python`), and
+    compiles no bytecode (`--no-compile`; the venv's Python compiles what it imports, when it
+    imports it): ensurepip and compiling every module of scipy were 6 of the 10 s it took."""
     recipe = json.dumps({"base": base, "pins": pins})
     folder = ROOT / "build" / "fmu-python-venvs" / (label + "-" + "-".join(p.replace("==", "") for p in pins))
     marker = folder / "recipe.json"
     if marker.is_file() and marker.read_text() == recipe:
         return folder / "bin" / "python"
     shutil.rmtree(folder, ignore_errors=True)      # a venv's scripts name its folder: made in place
-    subprocess.run([base, "-m", "venv", str(folder)], check=True, capture_output=True, timeout=300)
-    done = subprocess.run([str(folder / "bin" / "python"), "-m", "pip", "install", "--quiet",
-                           "--disable-pip-version-check", "--only-binary=:all:", *pins],
+    subprocess.run([base, "-m", "venv", "--without-pip", str(folder)], check=True, capture_output=True, timeout=300)
+    done = subprocess.run([sys.executable, "-m", "pip", "--python", str(folder / "bin" / "python"), "install",
+                           "--quiet", "--disable-pip-version-check", "--only-binary=:all:", "--no-compile", *pins],
                           capture_output=True, text=True, timeout=1200)
     assert done.returncode == 0, f"pip could not install {pins}:\n{done.stderr[-3000:]}"
     partial = marker.with_suffix(".partial")
