@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from packaging.utils import canonicalize_name
 
 from c_host_helpers import (RUNS, STEPS, cases_and_specs, compile_c_host, parse, requirement_closure,
                             run_fmpy_host, run_host, venv_of_installed)
@@ -69,14 +70,15 @@ def fmpy_only_venv() -> Path:
 def test_the_fmpy_venv_has_no_scipy_and_no_project(fmpy_only_venv, tmp_path):
     probe = ("import importlib.util as u, importlib.metadata as md; print(*(u.find_spec(m) is not None "
              "for m in ('fmpy', 'scipy', 'fmus', 'cosim', 'plant', 'controller', 'pythonfmu'))); "
-             "print(*sorted(d.metadata['Name'].lower().replace('_', '-') for d in md.distributions()))")
+             "print(*(d.metadata['Name'] for d in md.distributions()))")
     done = subprocess.run([str(fmpy_only_venv), "-I", "-c", probe], capture_output=True, text=True, env=CLEAN_ENV,
                           cwd=outside_the_repository(tmp_path), check=True)
     found, distributions = done.stdout.splitlines()
     assert found.split() == ["True"] + ["False"] * 6, done.stdout
     # exactly fmpy and its requirements (numpy among them), as installed here
-    assert distributions.split() == sorted(requirement_closure(["fmpy"])), distributions
-    assert "numpy" in distributions.split() and "scipy" not in distributions.split()
+    distributions = sorted(canonicalize_name(name) for name in distributions.split())
+    assert distributions == sorted(requirement_closure(["fmpy"])), distributions
+    assert "numpy" in distributions and "scipy" not in distributions
 
 
 @pytest.mark.parametrize("version", ["2.0", "3.0"])
