@@ -105,11 +105,19 @@ GENERATED = [("german_low", 1), ("german_high", 2), ("paper_bounded", 5), ("pape
 def test_cosim_run_for_2_s_sees_the_first_2_s_of_a_10_s_run(fmu_dir, tmp_path, name, code):
     """`cosim run --stop 2` and `cosim run --stop 10` on the same .ssp (at 1 ms, which does not
     matter to the track): the track's outputs of the short run equal the first 2 s of the long
-    one (the same time arithmetic: bit for bit)."""
+    one (the same time arithmetic: bit for bit). The .ssp is RailVehicle's track alone, with
+    its parameters: the track has no inputs, so the plant and the controller change nothing it
+    outputs (they were a third of the runs' time)."""
+    import dataclasses
+
     from cosim.cli import main as cosim_main
-    from cosim.study.model.system import write_system_ssp
+    from cosim.engine import ssp as sspmod
+    from cosim.study.model.system import TRACK, rail_vehicle_system
     from fmpy.util import read_csv
-    ssp = write_system_ssp(fmu_dir)
+    system = rail_vehicle_system()
+    (track,) = [c for c in system.components if c.name == TRACK]
+    ssp = sspmod.write_ssp(dataclasses.replace(system, name="TrackAlone", components=(track,), connections=()),
+                           {track.source: fmu_dir / "TrackIrregularity.fmu"}, tmp_path / "TrackAlone.ssp")
     record = [a for n in ("y_a_1", "theta_cl_4", "dy_a_2", "dtheta_cl_3") for a in ("--record", f"track.{n}")]
     tables = {}
     for stop in (2, 10):
