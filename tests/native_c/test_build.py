@@ -249,12 +249,27 @@ def test_the_model_description_is_the_pythonfmu_fmus(fmu_dir, native_fmu_dir, mo
     assert validate_fmu(str(native_fmu_dir / f"{model}.fmu")) == []
 
 
+#: Where `make fmus` builds the native FMUs.
+MADE_NATIVE_FMUS = build.ROOT / "fmus" / "native"
+
+
 def test_the_same_sources_give_the_same_fmu(native_fmu_dir, tmp_path):
-    again = build.build_native_fmus(tmp_path)
-    assert len(again) == len(FMUS)
-    for path in again:
-        relative = path.relative_to(tmp_path)
-        assert path.read_bytes() == (native_fmu_dir / relative).read_bytes(), relative
+    """Two builds of the same sources give the same bytes, every FMU. The second build is the
+    one `make fmus` made in fmus/native (another process, another temporary folder, another
+    time) where its FMUs are this session's byte for byte: an FMU holds its sources/, so equal
+    FMUs are builds of the same sources, and `make test` builds them just before. Otherwise
+    (not built, or built from other sources) the FMUs are built here once more and compared."""
+    names = [Path(fmi.subfolder) / f"{m.model_identifier}.fmu" for fmi in build.FMI_VERSIONS for m in build.NATIVE_MODELS]
+    assert len(names) == len(FMUS)
+    second = MADE_NATIVE_FMUS
+    if not all((second / name).is_file() and (second / name).read_bytes() == (native_fmu_dir / name).read_bytes()
+               for name in names):
+        again = build.build_native_fmus(tmp_path)
+        assert sorted(p.relative_to(tmp_path) for p in again) == sorted(names)
+        second = tmp_path
+    print(f"\nthe second build: {second}")
+    for name in names:
+        assert (second / name).read_bytes() == (native_fmu_dir / name).read_bytes(), name
 
 
 def test_a_guid_mismatch_is_refused_at_instantiation(native_plant):
