@@ -259,7 +259,8 @@ def test_the_same_sources_give_the_same_fmu(native_fmu_dir, tmp_path):
     time) where its FMUs are this session's byte for byte: an FMU holds its sources/, so equal
     FMUs are builds of the same sources, and `make test` builds them just before. Otherwise
     (not built, or built from other sources) the FMUs are built here once more and compared."""
-    names = [Path(fmi.subfolder) / f"{m.model_identifier}.fmu" for fmi in build.FMI_VERSIONS for m in build.NATIVE_MODELS]
+    names = [Path(fmi.subfolder) / f"{m.model_identifier}.fmu"
+             for fmi in build.FMI_VERSIONS for m in build.NATIVE_MODELS]
     assert len(names) == len(FMUS)
     second = MADE_NATIVE_FMUS
     if not all((second / name).is_file() and (second / name).read_bytes() == (native_fmu_dir / name).read_bytes()
