@@ -139,8 +139,8 @@ def open_fmu():
 #: The test files that take longest (`pytest --durations=50`), started first when `make test`
 #: runs on several processes: pytest-xdist (--dist loadfile) hands whole files to its processes
 #: as they free up, and a long file handed out last would run alone at the end.
-LONGEST_FILES = ("test_demo.py", "test_compare.py", "test_interop_libcosim.py", "test_cluster.py",
-                 "test_fmu_python.py", "test_equality.py")
+LONGEST_FILES = ("test_demo.py", "test_report.py", "test_equality.py", "test_compare.py", "test_cluster.py",
+                 "test_interop_libcosim.py", "test_faults_runs.py", "test_study.py", "test_contract.py")
 
 
 def pytest_collection_modifyitems(config, items):
