@@ -99,9 +99,9 @@ def test_exact_discretization_matches_solve_ivp(name):
     """A forced response (actuator forces and track inputs, piecewise linear in time) from
     the exact discretization with first-order hold, against a tight-tolerance ODE solver run
     from knot to knot: within an interval the input is linear and the solution smooth, so an
-    explicit Runge-Kutta of order 8 meets its tolerance there in a few steps (one solver over
-    the whole span steps over the input's kinks: Radau took 150 000 right-hand sides for the
-    same accuracy)."""
+    explicit Runge-Kutta of order 8 meets its tolerance there in a few steps: 1e-12 in 10 000
+    right-hand sides over the span (one Radau over the whole span, stepping over the input's
+    kinks, took 150 000 for 5e-11)."""
     p = plant.preset(name)
     ss = plant.state_space(p)
     rng = np.random.default_rng(3)
