@@ -109,8 +109,14 @@ def test_the_demo_runs_every_vehicle_scenario_and_actuator_completely(demo):
 
 def test_headline_figures_equal_numpy_on_the_csvs_and_the_monolithic_reference(demo):
     ssp_path, out, _, entries, _ = demo
+    read = {}   # CSV path -> its columns: the real and the ideal actuator's entries share a passive run
+
+    def csv_of(name):
+        if name not in read:
+            read[name] = _csv(out / name)
+        return read[name]
     for key, e in entries.items():
-        passive, active = _csv(out / e["files"]["passive_csv"]), _csv(out / e["files"]["active_csv"])
+        passive, active = csv_of(e["files"]["passive_csv"]), csv_of(e["files"]["active_csv"])
         for f, value in _figures(passive, active).items():
             symbol, stat = f.split(".")
             assert e["main_table"][symbol][f"{stat}_improvement_pct"] == pytest.approx(value, abs=1e-9), (key, f)
