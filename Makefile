@@ -45,7 +45,7 @@ test: fmus
 # The study (docs/report.md): per vehicle (paper, high_speed) the design rule's gains; the bounded
 # input and the German spectrum through the FMUs, passive, real actuator (10 kN, 10 Hz) and ideal,
 # each figure with its half-step error estimate; the actuator bandwidth study and the verdict
-# over 8 seeds and 4 speeds, in parallel on the monolithic reference. About 17 minutes of CPU (README).
+# over 8 seeds and 4 speeds, in parallel, through the same FMUs. Its wall and CPU time: README.
 demo: fmus
 	$(PY) -m cosim compare --out report
 

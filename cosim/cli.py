@@ -150,8 +150,8 @@ def _compare_options(p: argparse.ArgumentParser):
 def _multi_run_options(p: argparse.ArgumentParser, out_default: str, resume_help: str):
     """What sweep and tune share: the simulation engine, the output folder, resume, the cluster."""
     p.add_argument("--engine", choices=("cosim", "reference"), default="cosim",
-                   help="cosim: the FMUs through the master; reference: the same libraries without FMI, "
-                        "faster (default: cosim)")
+                   help="cosim: the FMUs through the master (the native ones by default, the fastest); "
+                        "reference: the pythonfmu FMUs' libraries in-process, without FMI (default: cosim)")
     p.add_argument("--out", type=Path, default=Path(out_default), help=f"output folder (default: {out_default}/)")
     p.add_argument("--resume", action="store_true", help=resume_help)
     p.add_argument("--workers", type=int, default=None, metavar="N",
@@ -203,6 +203,10 @@ def _run_parser(p: argparse.ArgumentParser) -> None:
 
 def _compare_parser(p: argparse.ArgumentParser) -> None:
     _compare_options(p)
+    p.add_argument("--engine", choices=("cosim", "reference"), default="cosim",
+                   help="how the error estimate, bandwidth and robustness runs are simulated: cosim, the "
+                        "system's FMUs through the master; reference, the monolithic reference (the pythonfmu "
+                        "FMUs' libraries in-process, no FMI) (default: cosim)")
     p.add_argument("--out", type=Path, default=Path("report"), help="report folder (default: report/)")
 
 
@@ -301,7 +305,7 @@ SUBCOMMANDS = {
                     "active with the real actuator (--force-limit, --bandwidth) and active with an ideal one, "
                     "each figure with its error estimate at half the step; the active run against actuator "
                     "bandwidth; the twelve figures over --seeds seeds and four speeds up to the line speed (in "
-                    "parallel, on the monolithic reference). Writes report.md, summary.json and a folder per "
+                    "parallel, on the same FMUs; --engine reference: on the monolithic reference). Writes report.md, summary.json and a folder per "
                     "vehicle and scenario (plots, each run's JSON, CSVs with --csv) into --out; a rerun into the "
                     "same --out removes the files of the previous report that the new one does not write."),
     "sweep": dict(
@@ -447,7 +451,7 @@ def _compare_study_options(args):
     return CompareOptions(vehicles=vehicles, actuator=actuator, speed_kmh=args.speed_kmh, seeds=args.seeds,
                           robustness_scenarios=tuple(args.robustness_scenarios) if args.robustness_scenarios else None,
                           bandwidths_hz=bandwidths, error_estimate=args.error_estimate, workers=args.workers,
-                          csv=args.csv, progress=_progress())
+                          engine=args.engine, csv=args.csv, progress=_progress())
 
 
 def cmd_run(args) -> int:

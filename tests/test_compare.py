@@ -24,8 +24,10 @@ def system_ssp(fmu_dir):
 
 #: The many-run studies in this process: tests/test_demo.py runs them on a local cluster (the
 #: default, one worker per core) and the test below checks one condition on one worker or two.
+#: On the monolithic reference (the demo test runs the default, the co-simulation): its seed 1
+#: at the line speed is then an independent computation of the headline co-simulation.
 SMALL = CompareOptions(vehicles=(VehicleSpec("coach"),), actuator=ActuatorSpec("5 kN, 4 Hz", 5e3, 4.0), seeds=2,
-                       speed_fractions=(0.5, 1.0), bandwidths_hz=(2.0,), workers=0)
+                       speed_fractions=(0.5, 1.0), bandwidths_hz=(2.0,), workers=0, engine="reference")
 
 
 #: The horizon of the small study [s]: what it asserts (which runs, which tables, the reference

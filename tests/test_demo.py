@@ -188,7 +188,8 @@ def test_robustness_conditions_equal_runs_made_here_and_the_verdict_is_the_worst
             summary_line = next(line for line in text.splitlines() if line.startswith(f"**{name}**"))
             said = f"{s['actuator']['name']} actuator on paper_bounded: the claim "
             assert said + ("**holds**" if s["claim_holds"] else "does not hold") in summary_line
-        # seed 1 at the line speed is the headline condition: reference engine = co-simulation
+        # seed 1 at the line speed is the headline condition: the many-run studies' runs (the same
+        # co-simulation, by default) give the headline's numbers
         for actuator in (REAL, IDEAL):
             headline = entries[(name, "paper_bounded", actuator)]
             same = next(c for c in conditions if (c["seed"], c["speed_kmh"], c["actuator"]["name"]) == (1, round(line_kmh), actuator))

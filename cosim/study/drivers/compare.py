@@ -93,7 +93,9 @@ class CompareOptions:
     bandwidths_hz: bandwidths of the bandwidth study [Hz] (empty: none).
     error_estimate: run each headline pair again at half the step.
     workers: parallel workers of map_runs (None: one per core, 0: serial in this process).
-    engine: "reference" or "cosim" for the many-run studies.
+    engine: how the many-run studies (error estimate, bandwidth, robustness) run: "cosim", the
+        study's system through the master (its native FMUs by default, the fastest), or
+        "reference", the monolithic reference (the pythonfmu FMUs' libraries in-process).
     csv: what the report keeps of each headline run's values (report.REPORT_CSV: None, its
         JSON only; "gz"; "plain").
     progress: a progress bar with the ETA over the many-run studies (None: on a terminal).
@@ -107,7 +109,7 @@ class CompareOptions:
     bandwidths_hz: tuple[float, ...] = BANDWIDTHS_HZ
     error_estimate: bool = True
     workers: int | None = None
-    engine: str = "reference"
+    engine: str = "cosim"
     csv: str | None = None
     progress: bool | None = None
 

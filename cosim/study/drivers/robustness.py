@@ -12,8 +12,9 @@ actuator: the mean and the worst case of each figure over the conditions, and wh
 paper's claim holds in the worst case ("the claim holds" only where every figure's worst case
 reaches 60 %).
 
-The runs use the monolithic reference engine by default (the same libraries and coupling as
-the FMUs, in-process: the same numbers to rounding, at about half the cost; tests/test_master.py).
+A task runs on the co-simulation of the study's system (``engine="cosim"``, the native FMUs by
+default) or on the monolithic reference (``"reference"``: the same libraries and coupling as the
+pythonfmu FMUs, in-process; the same numbers to rounding, tests/test_master.py).
 """
 from __future__ import annotations
 
@@ -50,7 +51,7 @@ class Task:
     study: StudyConfig
     scenario: str
     actuators: tuple[ActuatorSpec, ...]
-    engine: str = "reference"
+    engine: str = "cosim"
     vehicle: str = ""            # the vehicle's name in the study (e.g. "coach")
 
 

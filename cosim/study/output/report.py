@@ -598,7 +598,11 @@ def _negative_cells(rows: dict[str, dict[str, float]]) -> list[str]:
             if v is not None and v < 0]
 
 
-def _bandwidth_md(v, plot_names: dict[str, str]) -> list[str]:
+#: How the report names the engine of the many-run studies (CompareOptions.engine).
+MANY_RUN_ENGINE_TEXT = {"cosim": "co-simulation of the study's FMUs", "reference": "monolithic reference engine"}
+
+
+def _bandwidth_md(v, plot_names: dict[str, str], engine: str) -> list[str]:
     lines = []
     for scenario in dict.fromkeys(r.scenario for r in v.bandwidth):
         rows = sorted((r for r in v.bandwidth if r.scenario == scenario),
@@ -609,7 +613,7 @@ def _bandwidth_md(v, plot_names: dict[str, str]) -> list[str]:
         lines += ["", f"## Actuator bandwidth: {v.vehicle.label}, {scenario}", "",
                   f"Seed {seed}, {speed:g} km/h, the active run with a force limit of "
                   f"{sig(v.actuator.force_limit_n / 1e3, 4)} kN and a first-order lag of the given bandwidth "
-                  "(monolithic reference engine). Improvement %:", "",
+                  f"({engine}). Improvement %:", "",
                   "| bandwidth [Hz] | τ [ms] | " + " | ".join(FIGURE_IDS) + " | peak force [kN] | status |",
                   "|---:|---:|" + "---:|" * len(FIGURE_IDS) + "---:|---|"]
         named = {}
@@ -629,15 +633,15 @@ def _bandwidth_md(v, plot_names: dict[str, str]) -> list[str]:
     return lines
 
 
-def _robustness_md(v, plot_names: dict[str, str]) -> list[str]:
+def _robustness_md(v, plot_names: dict[str, str], engine: str) -> list[str]:
     lines = []
     for scenario in dict.fromkeys(s.scenario for s in v.robustness):
         summaries = [s for s in v.robustness if s.scenario == scenario]
         s0 = summaries[0]
         lines += ["", f"## Robustness: {v.vehicle.label}, {scenario}", "",
                   f"Seeds {', '.join(str(x) for x in s0.seeds)} at {', '.join(f'{x:g}' for x in s0.speeds_kmh)} km/h "
-                  f"(line speed {v.line_speed_kmh:g} km/h): {s0.conditions} conditions per actuator, on the monolithic "
-                  "reference engine. Improvement % over the conditions; the claim holds only where the worst case "
+                  f"(line speed {v.line_speed_kmh:g} km/h): {s0.conditions} conditions per actuator, {engine}. "
+                  "Improvement % over the conditions; the claim holds only where the worst case "
                   f"reaches {IMPROVEMENT_CLAIM_PCT:g} %.", ""]
         for s in summaries:
             lines += [f"**{s.actuator.name}**: all twelve figures reach {s.threshold_pct:g} % in "
@@ -879,7 +883,8 @@ def write_report(scenarios, folder: Path, config: dict, vehicles=(), csv: str | 
     vehicle_entries, studies = [], []
     for v in vehicles:
         bandwidth_plots, robustness_plots = _vehicle_plots(v, out)
-        studies += _bandwidth_md(v, bandwidth_plots) + _robustness_md(v, robustness_plots)
+        engine = MANY_RUN_ENGINE_TEXT.get(config.get("many_run_engine", "cosim"), config.get("many_run_engine"))
+        studies += _bandwidth_md(v, bandwidth_plots, engine) + _robustness_md(v, robustness_plots, engine)
         vehicle_entries.append(_vehicle_dict(v, bandwidth_plots, robustness_plots))
     head = ["# Passive vs active secondary suspension: report", "",
             "Does the active lateral secondary suspension (the paper's modified skyhook) improve the car body's "
