@@ -191,10 +191,13 @@ class Runner:
             if n_items is not None:
                 n = max(1, min(n, n_items))
             # Any free port: a fixed one (Dask's 8787) clashes with another study on the machine.
+            # The cluster's own logs only from CRITICAL: its ERRORs are about its connections (a
+            # worker's heartbeat that meets the scheduler closing after a stop request prints a
+            # traceback); what a run does reaches the study as its result, a lost worker as a row.
             import dask
             with dask.config.set(QUIET_CLUSTER):   # the scheduler and the workers read them at start
                 self.cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                            dashboard_address=":0", silence_logs=logging.ERROR)
+                                            dashboard_address=":0", silence_logs=logging.CRITICAL)
             self.client = Client(self.cluster)
         # The scheduler serves its web pages in any case; they are a dashboard with bokeh only
         # (`pip install railcosim[dashboard]`). A remote scheduler may have it: say where.
