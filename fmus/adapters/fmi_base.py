@@ -408,6 +408,13 @@ class FmuAdapter(Fmi2Slave):
                 raise FmiCallError(f"{function}: {len(vrs)} value references, {len(orders)} orders, "
                                    f"{len(values)} values")
             position = self._input_position[self._lookup(vrs)[0]]
+            # This runs at every step of a ramped coupling: three whole-list tests first, the
+            # element-wise one (which names the offending variable) only when one of them fails.
+            all_inputs = position.size == 0 or position.min() >= 0
+            all_first_order = isinstance(orders, (list, tuple)) and orders.count(1) == len(orders)
+            if all_inputs and all_first_order and math.isfinite(sum(values)):
+                self._input_derivatives[position] = values
+                return
             for vr, pos, order, value in zip(vrs, position, orders, values):
                 name = self.vars[vr].name
                 if pos < 0:
