@@ -19,12 +19,11 @@ values and all (tests/native_c/test_plain_c_loop.py: equal bit for bit to our ma
 Both programs are written from a `cosim.bench.Loaded` system (its call plan, value references,
 connections and start values as C tables), compiled with the system C compiler and return the
 seconds per macro step they measure: instantiate and initialize untimed, then `steps` macro
-steps timed with CLOCK_MONOTONIC. `c_loop_per_step(loaded, steps)` is the first one's, once.
+steps timed with CLOCK_MONOTONIC.
 """
 from __future__ import annotations
 
 import subprocess
-import tempfile
 from pathlib import Path
 
 PROGRAM = r"""
@@ -444,8 +443,3 @@ class PlainCLoop(_Program):
             component, vr, value = line.split()
             outputs[component, int(vr)] = float(value)
         return float(first), outputs
-
-
-def c_loop_per_step(loaded, steps: int) -> float:
-    with tempfile.TemporaryDirectory(prefix="cosim_c_loop_") as tmp:
-        return CLoop(loaded, Path(tmp)).per_step(steps)

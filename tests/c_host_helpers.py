@@ -239,21 +239,30 @@ def cached_venv(label: str, base: str, pins: list[str]) -> Path:
     The venv has no pip of its own: this session's pip installs into it (`--python`), and
     compiles no bytecode (`--no-compile`; the venv's Python compiles what it imports, when it
     imports it): ensurepip and compiling every module of scipy were 6 of the 10 s it took."""
-    recipe = json.dumps({"base": base, "pins": pins})
-    folder = ROOT / "build" / "fmu-python-venvs" / (label + "-" + "-".join(p.replace("==", "") for p in pins))
-    marker = folder / "recipe.json"
+    def install(python: Path) -> None:
+        done = subprocess.run([sys.executable, "-m", "pip", "--python", str(python), "install", "--quiet",
+                               "--disable-pip-version-check", "--only-binary=:all:", "--no-compile", *pins],
+                              capture_output=True, text=True, timeout=1200)
+        assert done.returncode == 0, f"pip could not install {pins}:\n{done.stderr[-3000:]}"
+    return _venv_once(label + "-" + "-".join(p.replace("==", "") for p in pins), base,
+                      json.dumps({"base": base, "pins": pins}), install)
+
+
+def _venv_once(name: str, base: str, recipe: str, fill) -> Path:
+    """The python of the venv build/fmu-python-venvs/`name` (no pip of its own) made from the
+    interpreter `base` and filled by `fill(its python)`, once: recipe.json, written last, marks a
+    complete venv of `recipe`; another recipe, or none, and it is made again."""
+    folder = ROOT / "build" / "fmu-python-venvs" / name
+    python, marker = folder / "bin" / "python", folder / "recipe.json"
     if marker.is_file() and marker.read_text() == recipe:
-        return folder / "bin" / "python"
+        return python
     shutil.rmtree(folder, ignore_errors=True)      # a venv's scripts name its folder: made in place
     subprocess.run([base, "-m", "venv", "--without-pip", str(folder)], check=True, capture_output=True, timeout=300)
-    done = subprocess.run([sys.executable, "-m", "pip", "--python", str(folder / "bin" / "python"), "install",
-                           "--quiet", "--disable-pip-version-check", "--only-binary=:all:", "--no-compile", *pins],
-                          capture_output=True, text=True, timeout=1200)
-    assert done.returncode == 0, f"pip could not install {pins}:\n{done.stderr[-3000:]}"
+    fill(python)
     partial = marker.with_suffix(".partial")
     partial.write_text(recipe)
     os.replace(partial, marker)
-    return folder / "bin" / "python"
+    return python
 
 
 def requirement_closure(names: list[str]) -> dict[str, importlib.metadata.Distribution]:
@@ -284,30 +293,23 @@ def venv_of_installed(label: str, names: list[str]) -> Path:
     script) is not copied."""
     closure = requirement_closure(names)
     base = str(Path(sys.base_prefix) / "bin" / f"python{sys.version_info[0]}.{sys.version_info[1]}")
-    recipe = json.dumps({"base": base, "copied": {name: d.version for name, d in sorted(closure.items())}})
-    folder = ROOT / "build" / "fmu-python-venvs" / (label + "-" + "-".join(
-        f"{name}{closure[name].version}" for name in names))
-    marker = folder / "recipe.json"
-    if marker.is_file() and marker.read_text() == recipe:
-        return folder / "bin" / "python"
-    shutil.rmtree(folder, ignore_errors=True)
-    subprocess.run([base, "-m", "venv", "--without-pip", str(folder)], check=True, capture_output=True, timeout=300)
-    site = Path(subprocess.run([str(folder / "bin" / "python"), "-I", "-c",
-                                "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
-                               check=True, capture_output=True, text=True).stdout.strip())
-    for dist in closure.values():
-        origin = Path(dist.locate_file("")).resolve()
-        for file in dist.files or []:
-            source = Path(dist.locate_file(file)).resolve()
-            if origin not in source.parents or not source.is_file():
-                continue
-            target = site / source.relative_to(origin)
-            target.parent.mkdir(parents=True, exist_ok=True)
-            try:
-                os.link(source, target)           # a hard link where the file system allows: instant
-            except OSError:
-                shutil.copy2(source, target)
-    partial = marker.with_suffix(".partial")
-    partial.write_text(recipe)
-    os.replace(partial, marker)
-    return folder / "bin" / "python"
+
+    def copy(python: Path) -> None:
+        site = Path(subprocess.run([str(python), "-I", "-c",
+                                    "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
+                                   check=True, capture_output=True, text=True).stdout.strip())
+        for dist in closure.values():
+            origin = Path(dist.locate_file("")).resolve()
+            for file in dist.files or []:
+                source = Path(dist.locate_file(file)).resolve()
+                if origin not in source.parents or not source.is_file():
+                    continue
+                target = site / source.relative_to(origin)
+                target.parent.mkdir(parents=True, exist_ok=True)
+                try:
+                    os.link(source, target)           # a hard link where the file system allows: instant
+                except OSError:
+                    shutil.copy2(source, target)
+    return _venv_once(label + "-" + "-".join(f"{name}{closure[name].version}" for name in names), base,
+                      json.dumps({"base": base, "copied": {name: d.version for name, d in sorted(closure.items())}}),
+                      copy)

@@ -128,3 +128,18 @@ class TrackInput:
             raise ValueError(f"track input at t = {t_s!r} s: {error}") from None
         # samples is (wheelset, quantity); transposing groups the outputs by quantity.
         return (samples.T * self._factor).ravel()
+
+    def outputs_over(self, times_s) -> np.ndarray:
+        """(len(times_s), 16): ``outputs_at`` at every time [s], from one evaluation of the
+        profile (the same products, so the same numbers bit for bit).
+
+        Raises:
+            ValueError: a wheelset is off the profile at one of the times.
+        """
+        times = np.asarray(times_s, dtype=float)
+        try:
+            samples = self.profile.evaluate(self._position_at_t0_m + self.speed_m_per_s * times[:, None])
+        except ValueError as error:
+            raise ValueError(f"track input between t = {times.min()!r} s and {times.max()!r} s: {error}") from None
+        # samples is (time, wheelset, quantity); as in outputs_at, the outputs grouped by quantity
+        return (samples.transpose(0, 2, 1) * self._factor).reshape(times.size, -1)

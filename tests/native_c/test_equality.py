@@ -56,12 +56,10 @@ def plant_inputs(vehicle: plant.VehicleParameters, times: np.ndarray, seed: int)
 
 
 def track_outputs(track, times: np.ndarray) -> np.ndarray:
-    """(len(times), 16): `track.outputs_at(t)` at every time, in one evaluation of the profile
-    (outputs_at takes one time; 20 000 calls cost more than a run of the plant). Checked equal
-    to outputs_at, bit for bit, at every 500th time."""
-    samples = track.profile.evaluate(track.positions_at(times[:, None]))     # (time, wheelset, quantity)
-    factor = track.scale * np.array([1.0, 1.0, track.speed_m_per_s, track.speed_m_per_s])
-    out = (samples * factor).transpose(0, 2, 1).reshape(times.size, -1)     # grouped by quantity, as outputs_at
+    """(len(times), 16): `track.outputs_at(t)` at every time, by `outputs_over` (one evaluation
+    of the profile: 20 000 calls of outputs_at cost more than a run of the plant). Checked
+    equal to outputs_at, bit for bit, at every 500th time."""
+    out = track.outputs_over(times)
     for k in range(0, times.size, 500):
         assert np.array_equal(out[k], track.outputs_at(times[k])), k
     return out

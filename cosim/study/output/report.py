@@ -881,9 +881,9 @@ def write_report(scenarios, folder: Path, config: dict, vehicles=(), csv: str | 
             entries.append(report.to_dict() | {"files": files})
         sections += _scenario_md(runs, reports, plot_files)
     vehicle_entries, studies = [], []
+    engine = MANY_RUN_ENGINE_TEXT.get(config.get("many_run_engine", "cosim"), config.get("many_run_engine"))
     for v in vehicles:
         bandwidth_plots, robustness_plots = _vehicle_plots(v, out)
-        engine = MANY_RUN_ENGINE_TEXT.get(config.get("many_run_engine", "cosim"), config.get("many_run_engine"))
         studies += _bandwidth_md(v, bandwidth_plots, engine) + _robustness_md(v, robustness_plots, engine)
         vehicle_entries.append(_vehicle_dict(v, bandwidth_plots, robustness_plots))
     head = ["# Passive vs active secondary suspension: report", "",
