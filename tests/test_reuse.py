@@ -113,3 +113,41 @@ def test_a_closed_pool_lends_nothing(system_ssp, tmp_path):
     assert pool.idle() == 0
     with pytest.raises(RuntimeError, match="closed"):
         run(_configs(system_ssp)[0], slave_factory=pool.factory)
+
+
+def test_fmus_loaded_by_many_threads_at_once_leave_the_working_directory_alone(fmu_dir, tmp_path):
+    # fmpy enters an FMU's binaries folder to load it, and goes back to the folder it found on
+    # entry; loads that interleave go back to each other's folders, which are removed later.
+    # A switch interval of 1 µs makes them interleave: without FmuSlave's lock, 10 runs of 10 of
+    # this test ended in a removed folder.
+    import os
+    import shutil
+    import sys
+
+    from cosim.engine.slave import FmuSlave
+    start, errors = os.getcwd(), []
+
+    def load(i):
+        try:
+            for k in range(25):
+                folder = tmp_path / f"t{i}-{k}"
+                FmuSlave(f"c{i}", fmu_dir / "SkyhookController.fmu", folder).free()
+                shutil.rmtree(folder)
+        except Exception as error:   # noqa: BLE001 - the assertion below names it
+            errors.append(error)
+    interval = sys.getswitchinterval()
+    sys.setswitchinterval(1e-6)
+    try:
+        threads = [threading.Thread(target=load, args=(i,)) for i in range(4)]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join()
+        try:
+            cwd = os.getcwd()
+        except FileNotFoundError:
+            cwd = "a removed folder"
+    finally:
+        sys.setswitchinterval(interval)
+        os.chdir(start)   # the other tests of this worker run where they started
+    assert errors == [] and cwd == start

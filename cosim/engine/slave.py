@@ -156,6 +156,11 @@ class _SlaveBase:
 _SINKS: dict[int, "FmuSlave"] = {}   # componentEnvironment -> the slave whose FMU it is
 _SINK_IDS = itertools.count(1)
 _SINK_LOCK = threading.Lock()
+# fmpy loads an FMU's binary from inside its binaries folder: it changes the process's working
+# directory there and back. Two threads loading at once can each record the other's folder as
+# the one to return to, and leave the process in a folder that is removed later (every
+# os.getcwd() after that fails). One load at a time keeps the working directory the caller's.
+_LOAD_LOCK = threading.Lock()
 
 
 def _route_message(env, instance_name, status, category, message):
@@ -204,8 +209,9 @@ class FmuSlave(_SlaveBase):
             extract(str(self.fmu_path), str(self.unzip_dir))
         self._env = None
         self._loaded = False
-        self.fmu = FMU2Slave(guid=md.guid if guid is None else guid, unzipDirectory=str(self.unzip_dir),
-                             modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
+        with _LOAD_LOCK:
+            self.fmu = FMU2Slave(guid=md.guid if guid is None else guid, unzipDirectory=str(self.unzip_dir),
+                                 modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
         self._loaded = True
         dll = self.fmu.dll
 
