@@ -10,7 +10,9 @@ Contenders, each timed once per round, rounds interleaved (the order rotates eve
 that the noise of a shared machine hits all of them alike; figures are medians over the rounds,
 ratios are medians of the per-round ratios:
 
-- our master (`cosim.engine.master.run`, Gauss-Seidel and Jacobi) on the `.ssp`'s three FMUs. Its cost
+- our master (`cosim.engine.master.run`, Gauss-Seidel and Jacobi, its fixed steps made by the
+  compiled loop, `cosim.engine.compiled`; "Python loop": the same run with the steps made in
+  Python, `exchange_loop="python"`) on the `.ssp`'s three FMUs. Its cost
   per macro step is (T(long run) - T(short run)) / (difference in steps): both are complete
   runs, so loading and initializing the FMUs cancel out (the track profile is given the same
   length in both, so its generation cancels too);
@@ -278,11 +280,13 @@ def _per_step(run_to, long_s: float, label: str) -> float:
     return (times[long_s] - times[SHORT_S]) / round((long_s - SHORT_S) / result.step_size)
 
 
-def master_per_step(ssp_path: Path, algorithm: str, long_s: float, overrides: dict) -> float:
-    """Seconds per macro step of `cosim.engine.master.run`."""
+def master_per_step(ssp_path: Path, algorithm: str, long_s: float, overrides: dict,
+                    exchange_loop: str = "auto") -> float:
+    """Seconds per macro step of `cosim.engine.master.run` (``exchange_loop`` as RunConfig's:
+    "auto" makes the steps in C where it can, "python" in Python)."""
     from .engine.master import RunConfig, run
     return _per_step(lambda stop: run(RunConfig(ssp_path, stop_time=stop, algorithm=algorithm,
-                                                overrides=overrides, progress=False)),
+                                                overrides=overrides, progress=False, exchange_loop=exchange_loop)),
                      long_s, f"master run on {ssp_path.name}")
 
 
@@ -455,10 +459,13 @@ def measure(ssp_path: Path, repeats: int, long_s: float, work: Path, log=print, 
     contenders = {
         "master GS": lambda: master_per_step(ssp_path, "gauss-seidel", long_s, overrides),
         "master Jacobi": lambda: master_per_step(ssp_path, "jacobi", long_s, overrides),
+        "master GS, Python loop": lambda: master_per_step(ssp_path, "gauss-seidel", long_s, overrides, "python"),
         "reference": lambda: reference_per_step(ssp_path, long_s, overrides),
         "hand loop GS": lambda: hand["real"].hand_loop(steps),
         "trivial: master GS": lambda: master_per_step(trivial_ssp, "gauss-seidel", long_s, {}),
         "trivial: master Jacobi": lambda: master_per_step(trivial_ssp, "jacobi", long_s, {}),
+        "trivial: master GS, Python loop": lambda: master_per_step(trivial_ssp, "gauss-seidel", long_s, {}, "python"),
+        "trivial: master Jacobi, Python loop": lambda: master_per_step(trivial_ssp, "jacobi", long_s, {}, "python"),
         "trivial: hand loop GS": lambda: hand["gauss-seidel"].hand_loop(steps),
         "trivial: hand loop Jacobi": lambda: hand["jacobi"].hand_loop(steps),
     }
@@ -473,6 +480,8 @@ def measure(ssp_path: Path, repeats: int, long_s: float, work: Path, log=print, 
         contenders.update({
             "native: master GS": lambda: master_per_step(native_ssp, "gauss-seidel", long_s, overrides),
             "native: master Jacobi": lambda: master_per_step(native_ssp, "jacobi", long_s, overrides),
+            "native: master GS, Python loop": lambda: master_per_step(native_ssp, "gauss-seidel", long_s,
+                                                                      overrides, "python"),
             "native: hand loop GS": lambda: hand["native"].hand_loop(steps),
             "native: C loop GS": lambda: c_loop.per_step(steps),
             "native: plain C, no FMI": lambda: plain_c.per_step(steps),
@@ -534,6 +543,10 @@ RATIOS = (
      "native: C loop GS", "native: plain C, no FMI", None),
     ("native FMUs: our master GS / hand loop of the same raw ctypes calls", "native: master GS",
      "native: hand loop GS", ("<=", GOAL_VS_BARE)),
+    ("native FMUs: our master GS, steps in Python / in C (the compiled loop)", "native: master GS, Python loop",
+     "native: master GS", None),
+    ("pythonfmu FMUs: our master GS, steps in Python / in C (the compiled loop)", "master GS, Python loop",
+     "master GS", None),
     ("native FMUs: hand loop of raw ctypes calls / the C loop of the same calls", "native: hand loop GS",
      "native: C loop GS", None),
     ("native FMUs: libcosim + observer / our master Jacobi", "native: libcosim + observer",
@@ -597,9 +610,12 @@ def report(m: dict) -> str:
         note = f" ({m['observed'][name]} variables observed)" if name in m["observed"] else ""
         lines.append(f"| {name}{note} | {_fmt_us(v)} |")
 
-    # where the time of our master goes (Gauss-Seidel); from the trivial FMUs, which vary least
-    floor, master_t, master_r = med["trivial: hand loop GS"], med["trivial: master GS"], med["master GS"]
-    lines += ["", "Where a Gauss-Seidel macro step of our master goes (differences of the medians above):", "",
+    # where the time of our master goes (Gauss-Seidel, steps in Python: the loop whose parts can
+    # be told apart from Python); from the trivial FMUs, which vary least
+    floor, master_t = med["trivial: hand loop GS"], med["trivial: master GS, Python loop"]
+    master_r = med["master GS, Python loop"]
+    lines += ["", "Where a Gauss-Seidel macro step of our master goes, its steps made in Python "
+              "(differences of the medians above):", "",
               "| part | per step | share |", "| --- | --- | --- |"]
     for label, v in (("FMI-call floor: 9 ctypes calls into our binary, each calling a near-empty Python "
                       "method (hand loop, trivial FMUs)", floor),
@@ -610,12 +626,15 @@ def report(m: dict) -> str:
         lines.append(f"| {label} | {_fmt_us(v)} | {v / master_r:.0%} |")
     lines.append(f"| (cross-check: master - hand loop, both on the real FMUs) | "
                  f"{_fmt_us(master_r - med['hand loop GS'])} | |")
+    lines += ["", f"With the compiled loop (the steps in C, the calls made from C, the observers once a block) the "
+              f"same step on the trivial FMUs is {_fmt_us(med['trivial: master GS'])}, "
+              f"{_fmt_us(floor - med['trivial: master GS'])} less than the Python hand loop of its calls."]
     # What each master adds to the same FMI calls, recording every output (trivial FMUs, Jacobi:
     # libcosim's coupling): the part of a step a master can cut; the rest is the FMUs'.
     bare = med["trivial: hand loop Jacobi"]
-    ours, theirs = med["trivial: master Jacobi"] - bare, med["trivial: libcosim + observer"] - bare
-    lines += ["", f"Overhead of the master itself over the bare FMI calls (trivial FMUs, Jacobi, every output "
-              f"recorded): ours {_fmt_us(ours)}, libcosim's {_fmt_us(theirs)} per step"
+    ours, theirs = med["trivial: master Jacobi, Python loop"] - bare, med["trivial: libcosim + observer"] - bare
+    lines += ["", f"Overhead of the master itself over the bare FMI calls from Python (trivial FMUs, Jacobi, every "
+              f"output recorded): ours with its steps in Python {_fmt_us(ours)}, libcosim's {_fmt_us(theirs)} per step"
               + (f" ({theirs / ours:.1f}x)." if ours > 0 else ".")]
 
     pc = m["per_call"]

@@ -199,6 +199,10 @@ def _run_parser(p: argparse.ArgumentParser) -> None:
                         + " (default: csv)")
     p.add_argument("--out", type=Path, default=Path("results"), help="output folder (default: results/)")
     p.add_argument("--name", default="result", help="file name stem (default: result)")
+    p.add_argument("--exchange-loop", choices=("auto", "python"), default="auto",
+                   help="auto: the fixed steps made in C where the run allows it (FMUs only, a fixed-step "
+                        "algorithm, no override), the same numbers bit for bit; python: every step in Python "
+                        "(default: auto)")
 
 
 def _compare_parser(p: argparse.ArgumentParser) -> None:
@@ -462,7 +466,7 @@ def cmd_run(args) -> int:
     config = RunConfig(args.ssp, stop_time=args.stop_time, step_size=args.step_size,
                        algorithm=args.algorithm or RunConfig.algorithm,   # the field's default
                        overrides=parse_overrides(args.overrides, "--set"), record=args.record,
-                       replace=_replacements(args.replace))
+                       replace=_replacements(args.replace), exchange_loop=args.exchange_loop)
     check_run(config)   # every value as the user gave it, against the FMUs, first
     config, notes = reconcile(config, checked_system(config))   # the system's own rule (one V for plant and track)
     for note in notes:

@@ -26,10 +26,16 @@ from __future__ import annotations
 import math
 from fractions import Fraction
 
-from . import interrupts
+import numpy as np
+
+from . import compiled, interrupts
 from .algorithms import Coupling, CouplingAlgorithm
-from .observers import Diverged, Observer, Outcome, RunInfo
+from .observers import Diverged, DivergenceWatch, Observer, Outcome, RunInfo, sees_blocks
 from .slave import CosimError
+
+#: How the fixed steps are made: "auto", in C when the compiled loop can serve the run
+#: (`cosim.engine.compiled`), else in Python; "python", always in Python.
+EXCHANGE_LOOPS = ("auto", "python")
 
 __all__ = ["Clock", "Diverged", "Execution", "interrupted_error"]
 
@@ -80,7 +86,11 @@ class Execution:
     input) -> (component, output)) with ``algorithm``, handing each point to ``observers``."""
 
     def __init__(self, slaves: dict, sources: dict, algorithm: CouplingAlgorithm,
-                 observers: list[Observer] = (), manipulators=()):
+                 observers: list[Observer] = (), manipulators=(), exchange_loop: str = "auto"):
+        if exchange_loop not in EXCHANGE_LOOPS:
+            raise ValueError(f"exchange_loop = {exchange_loop!r} is not allowed: must be one of {EXCHANGE_LOOPS}")
+        self.exchange_loop = exchange_loop
+        self.loop: compiled.FixedStepLoop | None = None   # the compiled loop, once initialized
         self.coupling = Coupling(slaves, sources)
         self.algorithm = algorithm
         self.observers = list(observers)
@@ -112,8 +122,21 @@ class Execution:
         self.slaves_initialized = True
         self.algorithm.setup(start_time, stop_time, step_size)
         self.algorithm.bind(self.coupling, self.manipulators)
+        self.loop = None
+        if self.exchange_loop == "auto":
+            self.loop = compiled.fixed_step_loop(self.coupling, self.algorithm, self._divergence_bounds())
         self._clock = Clock(start_time)
         self._observe()
+
+    def _divergence_bounds(self):
+        """(lo, hi) of the signals that every divergence watch of the run allows, or None."""
+        watches = [o.bounds() for o in self.observers if isinstance(o, DivergenceWatch)]
+        if not watches:
+            return None
+        lo, hi = watches[0]
+        for other_lo, other_hi in watches[1:]:
+            lo, hi = np.maximum(lo, other_lo), np.minimum(hi, other_hi)
+        return lo, hi
 
     def _observe(self) -> None:
         self.algorithm.exchange(self.time)
@@ -139,6 +162,31 @@ class Execution:
         start, base, count = clock.start, clock.base, clock.count
         try:
             while target - t >= 0.5 * algorithm.step_size:
+                if clock.other is None and algorithm.step_size == base and self.loop is not None:
+                    # the fixed steps in C, a block at a time
+                    left = max(1, round((target - t) / base))
+                    while left:
+                        rows, ending = self.loop.run(start, base, count, left)
+                        if rows:
+                            self._at = rows - 1
+                            try:
+                                self._observe_block(k, self.loop.times[:rows], self.loop.table[:rows])
+                                self._at = rows
+                            finally:
+                                # where the Python loop would be: after the points every observer
+                                # saw, or at the point an observer raised at (it ends the run there)
+                                last = min(self._at, rows - 1)
+                                t, count, k = float(self.loop.times[last]), count + last + 1, k + self._at
+                        left -= rows
+                        if ending.kind == compiled.FAILED_STEP:
+                            t = ending.time
+                        elif ending.kind == compiled.FAILED_EXCHANGE:
+                            t, count = ending.time, count + 1
+                        if ending.interrupted:
+                            raise KeyboardInterrupt
+                        if ending.kind in (compiled.FAILED_STEP, compiled.FAILED_EXCHANGE):
+                            raise self.loop.error(ending)
+                    continue
                 if clock.other is None and algorithm.step_size == base:
                     # a fixed step: the points left are known, t = start + count * base exactly
                     for _ in range(max(1, round((target - t) / base))):
@@ -167,6 +215,21 @@ class Execution:
                 k += 1
         finally:
             clock.count, clock.now, self.time, self.points = count, t, t, k
+
+    def _observe_block(self, k: int, times, table) -> None:
+        """Hand points k, k+1, ... (``times`` [s], ``table``) to the observers: block by block
+        when every one takes blocks (one that raises does so at the block's last point), else
+        point by point, every observer at each point, ``_at`` the point being observed."""
+        observers = self.observers
+        if all(sees_blocks(o) for o in observers):
+            for observer in observers:
+                observer.observe_block(k, times, table)
+            return
+        for i in range(times.size):
+            self._at = i
+            t, signals = float(times[i]), table[i]
+            for observer in observers:
+                observer.observe(k + i, t, signals)
 
     def free(self) -> tuple[bool, str | None]:
         """Free every slave; (interrupted, why) if Ctrl-C came inside a slave's call meanwhile."""

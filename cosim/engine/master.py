@@ -32,7 +32,7 @@ from cosim.fmi_rules import settable
 from . import ssp
 from .algorithms import make_algorithm
 from .blas import one_blas_thread
-from .execution import Execution
+from .execution import EXCHANGE_LOOPS, Execution
 from .interface import check_replacement, declared_range, load_model_description, typed_value
 from .observers import DivergenceWatch, InterruptWatch, Observer, ProgressBar
 from .recorders import MemoryRecorder, Recorder
@@ -58,12 +58,14 @@ class RunConfig:
     record: list[str] | None = None
     progress: bool | None = None          # None: a bar on a terminal for runs over ~2 s
     replace: dict[str, Path] = field(default_factory=dict)   # component -> another FMU to use
+    exchange_loop: str = "auto"           # "auto": the fixed steps in C where it can, "python": in Python
 
     def to_json(self) -> dict:
         return {"ssp": str(self.ssp_path), "stop_time_s": self.stop_time, "step_size_s": self.step_size,
                 "start_time_s": self.start_time, "algorithm": self.algorithm,
                 "order": list(self.order) if self.order else None, "overrides": self.overrides,
-                "record": self.record, "replace": {c: str(p) for c, p in self.replace.items()}}
+                "record": self.record, "replace": {c: str(p) for c, p in self.replace.items()},
+                "exchange_loop": self.exchange_loop}
 
 
 @dataclass(frozen=True)
@@ -294,6 +296,8 @@ def run(config: RunConfig, observers: list[Observer] = (), manipulators=(),
 def _run(config: RunConfig, observers, manipulators, slave_factory: SlaveFactory,
          recorder: Recorder | None, work_root: Path | None) -> RunResult:
     make_algorithm(config.algorithm)   # a bad name fails before anything is read
+    if config.exchange_loop not in EXCHANGE_LOOPS:
+        raise ValueError(f"exchange_loop = {config.exchange_loop!r} is not allowed: must be one of {EXCHANGE_LOOPS}")
     system = ssp.read_ssp(Path(config.ssp_path))
     grid = time_grid(system, config)
     work_dir = Path(tempfile.mkdtemp(prefix="cosim_", dir=work_root))
@@ -310,7 +314,8 @@ def _run(config: RunConfig, observers, manipulators, slave_factory: SlaveFactory
             algorithm = make_algorithm(config.algorithm)
             execution = Execution(slaves, input_sources(prepared.system), algorithm,
                                   [recorder, ProgressBar(config.progress), *observers,
-                                   DivergenceWatch(output_ranges(slaves)), InterruptWatch()], manipulators)
+                                   DivergenceWatch(output_ranges(slaves)), InterruptWatch()], manipulators,
+                                  exchange_loop=config.exchange_loop)
             outcome = execution.run(grid.start, grid.stop, grid.step, grid.n_steps, prepared.values)
         except BaseException:
             for slave in slaves.values():   # the loop frees them itself; this is for what failed before it
@@ -323,6 +328,7 @@ def _run(config: RunConfig, observers, manipulators, slave_factory: SlaveFactory
                               "order": list(slaves), "parameters": values,
                               "algebraic_loops_broken_at": outcome.broken_loops,
                               "slaves": sorted({s.kind for s in slaves.values()}),
+                              "exchange_loop_used": "c" if execution.loop is not None else "python",
                               "warnings": prepared.warnings}
     time, data = recorder.table()
     return RunResult(time=time, names=list(recorder.names), units=list(recorder.units), data=data,

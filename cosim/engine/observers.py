@@ -6,6 +6,15 @@ observer implements ``start(info)`` (once, before the first point), ``observe(k,
 signals)`` (at point k, time t [s], with the signal buffer: every Real output, see
 ``RunInfo.names``) and ``finish(outcome)`` (once, also after a failure or an interrupt).
 ``observe`` runs inside the hot loop: keep it to a copy or a comparison.
+
+The compiled loop (`cosim.engine.compiled`) hands over the points of a block at once:
+``observe_block(k, times, table)`` sees points k, k+1, ... at ``times`` [s], row i of ``table``
+being the signal buffer at point k+i. The base class's calls ``observe`` for each row. An
+observer that overrides it sees each block whole; when every observer of a run does, the
+execution calls them block by block, else point by point, every observer at each point as
+the Python loop does (so that an observer that raises at a point ends the run there). A block
+ends at a point that leaves a divergence watch's range, so that the watch raises at its last
+row and every observer has seen what it would have seen point by point.
 """
 from __future__ import annotations
 
@@ -63,8 +72,17 @@ class Observer:
     def observe(self, k: int, t: float, signals: np.ndarray) -> None:
         pass
 
+    def observe_block(self, k: int, times: np.ndarray, table: np.ndarray) -> None:
+        for i in range(times.size):
+            self.observe(k + i, float(times[i]), table[i])
+
     def finish(self, outcome: Outcome) -> None:
         pass
+
+
+def sees_blocks(observer: Observer) -> bool:
+    """The observer takes a block whole (it overrides `Observer.observe_block`)."""
+    return type(observer).observe_block is not Observer.observe_block
 
 
 class DivergenceWatch(Observer):
@@ -121,17 +139,31 @@ class DivergenceWatch(Observer):
         if np.dot(q, q) <= 2.0**-1000 and not self._exact.size:
             return
         if not ((self._lo <= signals) & (signals <= self._hi)).all():
-            i = int(np.argmin((self._lo <= signals) & (signals <= self._hi)))
-            value, unit = float(signals[i]), self._units[i]
-            big = np.finfo(float).max
-            lo, hi = self._lo[i], self._hi[i]
-            if not np.isfinite(value):
-                why = "is not finite"
-            else:
-                allowed = (f"[{lo:g}, {hi:g}]" if -big < lo and hi < big
-                           else f">= {lo:g}" if -big < lo else f"<= {hi:g}")
-                why = f"is outside {allowed} {unit}, the range its FMU is designed to operate in"
-            raise Diverged(f"{self._names[i]} = {value:g} {unit} at t = {t:g} s {why}: the response diverged")
+            self._diverged(t, signals)
+
+    def observe_block(self, k: int, times: np.ndarray, table: np.ndarray) -> None:
+        # the exact test on the whole table: a few numpy calls a block
+        inside = ((self._lo <= table) & (table <= self._hi)).all(axis=1)
+        if not inside.all():
+            i = int(np.argmin(inside))
+            self._diverged(float(times[i]), table[i])
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """(lo, hi) of every signal (after `start`): a point is inside when lo <= v <= hi."""
+        return self._lo, self._hi
+
+    def _diverged(self, t: float, signals: np.ndarray):
+        i = int(np.argmin((self._lo <= signals) & (signals <= self._hi)))
+        value, unit = float(signals[i]), self._units[i]
+        big = np.finfo(float).max
+        lo, hi = self._lo[i], self._hi[i]
+        if not np.isfinite(value):
+            why = "is not finite"
+        else:
+            allowed = (f"[{lo:g}, {hi:g}]" if -big < lo and hi < big
+                       else f">= {lo:g}" if -big < lo else f"<= {hi:g}")
+            why = f"is outside {allowed} {unit}, the range its FMU is designed to operate in"
+        raise Diverged(f"{self._names[i]} = {value:g} {unit} at t = {t:g} s {why}: the response diverged")
 
 
 class InterruptWatch(Observer):
@@ -140,6 +172,9 @@ class InterruptWatch(Observer):
 
     def observe(self, k: int, t: float, signals: np.ndarray) -> None:
         interrupts.check()   # the run ends here, partial; what follows writes it
+
+    def observe_block(self, k: int, times: np.ndarray, table: np.ndarray) -> None:
+        interrupts.check()   # at the block's last point
 
 
 class ProgressBar(Observer):
@@ -164,6 +199,11 @@ class ProgressBar(Observer):
     def observe(self, k: int, t: float, signals: np.ndarray) -> None:
         if self._bar is not None and k % self.every == 0 and k:
             self._bar.update(min(self.every, self._n - self._bar.n))
+
+    def observe_block(self, k: int, times: np.ndarray, table: np.ndarray) -> None:
+        if self._bar is not None:
+            for point in range(-(-max(k, 1) // self.every) * self.every, k + times.size, self.every):
+                self._bar.update(min(self.every, self._n - self._bar.n))
 
     def finish(self, outcome: Outcome) -> None:
         if self._bar is not None:

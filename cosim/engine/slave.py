@@ -371,6 +371,15 @@ class FmuSlave(_SlaveBase):
     def _instance(self) -> ctypes.c_void_p:
         return ctypes.c_void_p(self.fmu.component)
 
+    def fmi_address(self, function: str) -> int:
+        """The address of the FMI function ``function`` (e.g. "fmi2DoStep") in the loaded
+        library, for a loop in C that calls it (`cosim.engine.compiled`)."""
+        return ctypes.cast(self._bare(function), ctypes.c_void_p).value
+
+    def instance_address(self) -> int:
+        """The fmi2Component of the instantiated FMU, for a loop in C."""
+        return int(self.fmu.component)
+
     def raw_call(self, kind: str, vrs: list[int]) -> tuple:
         """(ctypes function, instance, vr array, n, value array) of the bare fmi2GetReal ("get")
         or fmi2SetReal ("set") the hot loop makes, for benchmarks that time the FMI calls alone:

@@ -3,7 +3,7 @@
 name (see the package's docstring)."""
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import ClassVar
 
 import numpy as np
@@ -31,6 +31,25 @@ class WriteDerivatives:
 
 
 Operation = Read | Write | WriteDerivatives
+
+#: The kinds of a bound operation (the compiled loop's too).
+READ, WRITE, WRITE_DERIVATIVES = 0, 1, 2
+
+
+@dataclass
+class BoundOperation:
+    """One operation of a plan bound to its slave: ``call(t)`` makes it; ``vrs`` are the value
+    references and ``index`` the signal slots it reads into (READ) or sets from; a READ's
+    ``overrides`` are the manipulators applied after it; a WRITE_DERIVATIVES keeps its state in
+    ``previous`` and ``last_time`` (see `_backward_difference_writer`)."""
+    kind: int
+    slave: object
+    vrs: list[int]
+    index: np.ndarray
+    call: object
+    overrides: list = field(default_factory=list)
+    previous: np.ndarray | None = None
+    last_time: np.ndarray | None = None
 
 
 class Coupling:
@@ -94,6 +113,7 @@ class CouplingAlgorithm:
 
     def __init__(self):
         self.broken_loops: list[str] = []
+        self.bound: list[BoundOperation] = []
         self._operations: list = []
         self._steppers: list = []
         self.start_time, self.stop_time, self.step_size = 0.0, None, None
@@ -105,27 +125,43 @@ class CouplingAlgorithm:
     def plan(self, coupling: Coupling) -> list[Operation]:
         raise NotImplementedError
 
+    @property
+    def fixed_plan(self) -> bool:
+        """The algorithm's step and exchange are this class's: its plan says all it does (the
+        compiled loop, `cosim.engine.compiled`, can then make the same calls)."""
+        cls = type(self)
+        return cls.step is CouplingAlgorithm.step and cls.exchange is CouplingAlgorithm.exchange \
+            and cls.bind is CouplingAlgorithm.bind
+
     def bind(self, coupling: Coupling, manipulators=()) -> None:
-        """Turn the plan into bound calls on the slaves' hot paths."""
+        """Turn the plan into bound calls on the slaves' hot paths (``bound``, in plan order)."""
         signals = coupling.signals
-        operations = []
+        bound = []
         for op in self.plan(coupling):
             slave = coupling.slaves[op.component]
             if isinstance(op, Read):
                 index = np.array([coupling.slot[(op.component, o)] for o in op.outputs], dtype=np.intp)
-                read = slave.reader(slave.vrs(op.outputs), signals, index)
+                vrs = slave.vrs(op.outputs)
+                read = slave.reader(vrs, signals, index)
                 overrides = [m for m in manipulators if m.applies_to(index)]
-                operations.append(_with_overrides(read, overrides, signals) if overrides else read)
+                bound.append(BoundOperation(READ, slave, vrs, index,
+                                            _with_overrides(read, overrides, signals) if overrides else read,
+                                            overrides))
             else:
                 inputs = coupling.connected_inputs(op.component)
                 if inputs:
                     index = np.array([coupling.slot[src] for _, src in inputs], dtype=np.intp)
                     vrs = slave.vrs([i for i, _ in inputs])
                     if isinstance(op, WriteDerivatives):
-                        operations.append(_backward_difference_writer(slave, vrs, signals, index))
+                        previous, last_time = np.zeros(index.size), np.full(1, np.nan)
+                        bound.append(BoundOperation(WRITE_DERIVATIVES, slave, vrs, index,
+                                                    _backward_difference_writer(slave, vrs, signals, index,
+                                                                                previous, last_time),
+                                                    previous=previous, last_time=last_time))
                     else:
-                        operations.append(slave.writer(vrs, signals, index))
-        self._operations = operations
+                        bound.append(BoundOperation(WRITE, slave, vrs, index, slave.writer(vrs, signals, index)))
+        self.bound = bound
+        self._operations = [b.call for b in bound]
         self._steppers = [s.stepper() for s in coupling.slaves.values()]
 
     def exchange(self, t: float) -> None:
@@ -149,20 +185,21 @@ def _with_overrides(read, overrides, signals):
     return operation
 
 
-def _backward_difference_writer(slave, vrs, signals, index):
+def _backward_difference_writer(slave, vrs, signals, index, previous, last_time):
     """write(t): the first derivatives of the inputs ``vrs`` from their sources ``signals[index]``,
-    (value now - value at the previous point) / (time between them); 0 at the first point."""
+    (value now - value at the previous point) / (time between them); 0 at the first point and
+    when the time did not advance. ``previous`` (the sources' values) and ``last_time[0]`` (that
+    point's time [s], NaN before the first) are the state, kept in arrays that the compiled
+    loop goes on from."""
     slope = np.zeros(index.size)
-    previous = np.zeros(index.size)
-    last_time = [None]
     write = slave.derivative_writer(vrs, slope, np.arange(index.size, dtype=np.intp))
 
     def operation(t: float) -> None:
         current = signals[index]
-        if last_time[0] is None or t <= last_time[0]:
-            slope[:] = 0.0
-        else:
+        if t > last_time[0]:   # false at the first point (NaN)
             np.divide(current - previous, t - last_time[0], out=slope)
+        else:
+            slope[:] = 0.0
         previous[:] = current
         last_time[0] = t
         write(t)

@@ -61,6 +61,20 @@ class StreamingCsvRecorder(Recorder):
         if self._fill == self.block_rows:
             self._flush()
 
+    def observe_block(self, k: int, times: np.ndarray, table: np.ndarray) -> None:
+        if self._file is None:
+            self._open()
+        done = 0
+        while done < times.size:
+            take = min(times.size - done, self.block_rows - self._fill)
+            rows = self._block[self._fill:self._fill + take]
+            rows[:, 0] = times[done:done + take]
+            rows[:, 1:] = table[done:done + take] if self._all else table[done:done + take][:, self._index]
+            self._fill += take
+            done += take
+            if self._fill == self.block_rows:
+                self._flush()
+
     def _flush(self) -> None:
         if not self._fill:
             return

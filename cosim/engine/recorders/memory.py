@@ -72,6 +72,14 @@ class MemoryRecorder(Recorder):
         self._time_slots[k] = t
         self._rows = k + 1
 
+    def observe_block(self, k: int, times: np.ndarray, table: np.ndarray) -> None:
+        end = k + times.size
+        if end > self.data.shape[0]:
+            self._grow(max(2 * k + 1, end))
+        self.data[k:end] = table if self._all else table[:, self._index]
+        self.time[k:end] = times
+        self._rows = end
+
     def _grow(self, size: int) -> None:
         check_memory_table(size, self.data.shape[1] + 1)
         self._time_slots.release()
