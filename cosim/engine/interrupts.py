@@ -1,7 +1,7 @@
 """Stopping cleanly on SIGINT (Ctrl-C), SIGTERM and SIGHUP.
 
     with stop_signals() as stop:
-        result = run(config)      # a signal ends the run at the next communication point
+        result = run(config)      # a signal ends the run at the next point observed
     if stop.signal: ...           # which one came, e.g. to exit with 128 + its number
 
 Python's default for SIGINT raises KeyboardInterrupt wherever the program happens to be (in
@@ -9,7 +9,7 @@ an FMU's Python code, half-way through a write), and SIGTERM and SIGHUP end the 
 no clean-up at all (work folders stay behind, nothing is written). Inside ``stop_signals``
 the first of these signals raises nothing: it only sets ``requested``, which the
 `InterruptWatch` every run has turns into a KeyboardInterrupt at the next communication
-point, where the loop ends the run "partial" with every point observed so far; writing the
+point the observers see (the compiled loop hands them a block of points at once), where the loop ends the run "partial" with every point observed so far; writing the
 results, freeing the FMUs and removing work folders then run to their end. A second signal
 raises KeyboardInterrupt at once, for a run stuck inside an FMU, unless the stop has been taken
 up already (`acknowledge`: a run ended at its communication point, a study cancelled its

@@ -168,7 +168,8 @@ class DivergenceWatch(Observer):
 
 class InterruptWatch(Observer):
     """Ends the run at the next communication point once SIGINT, SIGTERM or SIGHUP arrived under
-    `cosim.engine.interrupts.stop_signals` (raises KeyboardInterrupt there, status "partial")."""
+    `cosim.engine.interrupts.stop_signals` (raises KeyboardInterrupt there, status "partial"); in
+    the compiled loop at the end of the block, at most `cosim.engine.compiled.BLOCK_STEPS` later."""
 
     def observe(self, k: int, t: float, signals: np.ndarray) -> None:
         interrupts.check()   # the run ends here, partial; what follows writes it
