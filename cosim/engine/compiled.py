@@ -22,6 +22,7 @@ from __future__ import annotations
 import ctypes
 import hashlib
 import os
+import platform
 import shutil
 import subprocess
 import tempfile
@@ -98,9 +99,11 @@ def _compile(cc: str) -> Path:
     """The library in the cache folder, compiled there first if it is not (atomically: a
     temporary name, then a rename, so that processes compiling at once each see a whole file)."""
     source = SOURCE.read_bytes()
-    key = hashlib.sha256(b"\0".join([source, cc.encode(), *(f.encode() for f in FLAGS)])).hexdigest()[:16]
+    # a home folder shared by machines of other kinds keeps one library per kind
+    machine = f"{platform.system()}-{platform.machine()}".lower()
+    key = hashlib.sha256(b"\0".join([source, cc.encode(), machine.encode(), *(f.encode() for f in FLAGS)]))
     for folder in (_cache_folder(), Path(tempfile.gettempdir()) / f"railcosim-{os.getuid()}"):
-        target = folder / f"fixed_step_loop-{key}.so"
+        target = folder / f"fixed_step_loop-{machine}-{key.hexdigest()[:16]}.so"
         if target.is_file():
             return target
         try:
