@@ -62,6 +62,15 @@ def fmu_dir(tmp_path_factory) -> Path:
     return built_once(tmp_path_factory, "fmus", build.build_all)
 
 
+@pytest.fixture(scope="session")
+def native_fmu_dir(tmp_path_factory) -> Path:
+    """The native FMUs (compiled C, with their FMI 3.0 variants in fmi3/), built once per run from
+    this checkout's sources (fmus/c): tests/native_c tests them, tests/test_demo.py runs the study
+    on them as `make demo` does."""
+    from fmus.c.build import build_native_fmus
+    return built_once(tmp_path_factory, "native_c_fmus", build_native_fmus)
+
+
 def _one_pixel_png() -> bytes:
     """A valid PNG of one grey pixel (signature, IHDR, IDAT, IEND, each chunk with its CRC)."""
     import struct

@@ -1,8 +1,9 @@
-"""The study as `make demo` runs it (`cosim compare`: two vehicles, two scenarios, real and
-ideal actuator, error estimate, bandwidth and robustness studies), on a shorter horizon and
-fewer seeds and bandwidths (DEMO_ARGS), its numbers checked against independent computations:
-the figures recomputed with numpy from the CSVs the report wrote, the headline co-simulation
-against the monolithic reference, robustness conditions re-run here through the FMUs with
+"""The study as `make demo` runs it (`cosim compare` on the native FMUs, built here from this
+checkout's sources: two vehicles, two scenarios, real and ideal actuator, error estimate,
+bandwidth and robustness studies), on a shorter horizon and fewer seeds and bandwidths
+(DEMO_ARGS), its numbers checked against independent computations: the figures recomputed with
+numpy from the CSVs the report wrote, the headline co-simulation (compiled C) against the
+monolithic reference (the Python libraries), robustness conditions re-run here through the FMUs with
 their parameters set by hand, the error estimate against half-step runs made here, the gains
 against the design rule, and the worst-case verdict against the per-condition numbers.
 
@@ -61,7 +62,7 @@ def _figures(passive: dict, active: dict) -> dict[str, float]:
 
 
 def _csv(path) -> dict[str, np.ndarray]:
-    """{"component.variable": values} of a run's CSV (the demo test keeps them compressed)."""
+    """{"component.variable": values} of a run's CSV."""
     time, columns, _ = read_result(path)
     return {name: np.asarray(values, dtype=float) for name, values in columns.items()}
 
@@ -79,12 +80,14 @@ def _vehicle_overrides(vehicle: str, speed_kmh: float, scenario: str, seed: int)
 
 
 @pytest.fixture(scope="module")
-def demo(fmu_dir, tmp_path_factory, unrasterized_plots_module):
+def demo(native_fmu_dir, tmp_path_factory, unrasterized_plots_module):
     # the plots as one-pixel PNGs: this file checks the report's numbers, files and links; the
     # plots' pixels are checked where tests/conftest.py's unrasterized_plots says
-    ssp_path = write_system_ssp(fmu_dir)
+    ssp_path = write_system_ssp(native_fmu_dir)
     out = tmp_path_factory.mktemp("demo") / "report"
-    assert cosim_main(["compare", str(ssp_path), "--out", str(out), "--csv", "gz", *DEMO_ARGS]) == 0
+    # plain CSVs: gzip (level 9) was a fifth of this study's time; the compressed CSVs are
+    # checked to read back as the plain ones in tests/test_report.py
+    assert cosim_main(["compare", str(ssp_path), "--out", str(out), "--csv", "plain", *DEMO_ARGS]) == 0
     summary = json.loads((out / "summary.json").read_text())
     entries = {(e["labels"]["vehicle"], e["labels"]["scenario"], e["labels"]["actuator"]): e for e in summary["scenarios"]}
     return ssp_path, out, summary, entries, (out / "report.md").read_text(encoding="utf-8")

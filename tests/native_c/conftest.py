@@ -1,19 +1,10 @@
-"""Fixtures for the tests of the native (compiled C) FMUs: built once per session from the
-sources of this checkout (fmus/c), into a folder of their own, once per run (tests/conftest.py,
-`built_once`)."""
+"""Fixtures for the tests of the native (compiled C) FMUs: the FMUs of tests/conftest.py's
+`native_fmu_dir` (built once per run from the sources of this checkout, fmus/c)."""
 from __future__ import annotations
 
 from pathlib import Path
 
 import pytest
-
-from built_once import built_once
-
-
-@pytest.fixture(scope="session")
-def native_fmu_dir(tmp_path_factory) -> Path:
-    from fmus.c.build import build_native_fmus
-    return built_once(tmp_path_factory, "native_c_fmus", build_native_fmus)
 
 
 @pytest.fixture(scope="session")
