@@ -64,10 +64,24 @@ def written(runs, tmp_path_factory):
 
 # --- independent recomputation ------------------------------------------------------------
 
+#: The CSVs read so far, by path and the file's size and modification time: the tests of the
+#: module's report (`written`) read its four CSVs again and again, and fmpy's read_csv (the
+#: independent reader: plain Python parsing) was a sixth of this file's time.
+_READ: dict[tuple, dict[str, np.ndarray]] = {}
+
+
 def _csv_columns(path: Path) -> dict[str, np.ndarray]:
-    """{"component.variable": values} straight from the CSV, plus "time"."""
-    table = read_csv(str(path))
-    return {name.split(" [")[0]: np.asarray(table[name], dtype=float) for name in table.dtype.names}
+    """{"component.variable": values} straight from the CSV, plus "time" (read-only arrays:
+    one file's columns are shared by the tests that read it)."""
+    stat = Path(path).stat()
+    key = (str(path), stat.st_size, stat.st_mtime_ns)
+    if key not in _READ:
+        table = read_csv(str(path))
+        columns = {name.split(" [")[0]: np.array(table[name], dtype=float) for name in table.dtype.names}
+        for values in columns.values():
+            values.setflags(write=False)
+        _READ[key] = columns
+    return _READ[key]
 
 
 def _ptp(x):
