@@ -92,7 +92,7 @@ def _unrasterized_plots():
     PNG encoding) is about 0.4 s a plot, most of a small report's time. The plots themselves
     are rasterized in tests/test_report.py (every scenario plot, checked sized and not blank by
     test_pngs_are_valid_and_referenced, and those of runs cut short), in tests/test_compare.py
-    (the bandwidth and robustness plots too) and by `make demo` in CI."""
+    (the bandwidth and robustness plots: `unrasterized_scenario_plots`) and by `make demo` in CI."""
     from cosim.study.output import report_plots
     with pytest.MonkeyPatch.context() as patch:
         patch.setattr(report_plots, "_png", lambda fig: ONE_PIXEL_PNG)
@@ -102,6 +102,29 @@ def _unrasterized_plots():
 #: `_unrasterized_plots` for one test, and for a module's fixtures (a study computed once per file).
 unrasterized_plots = pytest.fixture(_unrasterized_plots, name="unrasterized_plots")
 unrasterized_plots_module = pytest.fixture(_unrasterized_plots, scope="module", name="unrasterized_plots_module")
+
+
+#: The plots of each scenario (its time histories, PSD, forces and track); the study plots
+#: (bandwidth, robustness) are the report's others.
+SCENARIO_PLOTS = ("time_history_png", "psd_png", "force_png", "track_png")
+
+
+@pytest.fixture
+def unrasterized_scenario_plots():
+    """`unrasterized_plots` for the scenario plots alone (SCENARIO_PLOTS, rasterized in
+    tests/test_report.py): a study's bandwidth and robustness plots are rasterized as always."""
+    from cosim.study.output import report_plots
+
+    def unrasterized(draw):
+        def drawn(*args, **kwargs):
+            with pytest.MonkeyPatch.context() as inner:
+                inner.setattr(report_plots, "_png", lambda fig: ONE_PIXEL_PNG)
+                return draw(*args, **kwargs)
+        return drawn
+    with pytest.MonkeyPatch.context() as patch:
+        for name in SCENARIO_PLOTS:
+            patch.setattr(report_plots, name, unrasterized(getattr(report_plots, name)))
+        yield
 
 
 class OpenFmu(FmuSlave):

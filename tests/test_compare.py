@@ -36,7 +36,17 @@ SMALL = CompareOptions(vehicles=(VehicleSpec("coach"),), actuator=ActuatorSpec("
 SMALL_STOP_S = 3.0
 
 
-def test_compare_of_one_vehicle_writes_its_design_headline_and_many_run_studies(system_ssp, tmp_path):
+def _png_pixels(path) -> int:
+    """Width x height of a PNG, from its IHDR chunk (bytes 16-24)."""
+    head = path.read_bytes()[:24]
+    assert head[:8] == b"\x89PNG\r\n\x1a\n" and head[12:16] == b"IHDR", path
+    return int.from_bytes(head[16:20], "big") * int.from_bytes(head[20:24], "big")
+
+
+def test_compare_of_one_vehicle_writes_its_design_headline_and_many_run_studies(system_ssp, tmp_path,
+                                                                            unrasterized_scenario_plots):
+    # the bandwidth and robustness plots rasterized (here only, besides make demo); the scenario
+    # plots are rasterized in tests/test_report.py
     study = StudyConfig(system_ssp, scenarios=("german_high",), stop_time=SMALL_STOP_S)
     lines = []
     path = compare(study, tmp_path, SMALL, echo=lines.append)
@@ -69,8 +79,10 @@ def test_compare_of_one_vehicle_writes_its_design_headline_and_many_run_studies(
                         "## coach, german_high", "## Actuator bandwidth: coach, german_high",
                         "## Robustness: coach, german_high"]
     assert text.count("German high-speed spectrum, high interference") == 2     # the scenario's words, in 2 places
-    assert (tmp_path / "coach" / "german_high" / "bandwidth.png").exists()
-    assert (tmp_path / "coach" / "german_high" / "robustness.png").exists()
+    # the study plots rasterized (the scenario plots are the one-pixel stand-ins here)
+    plots = tmp_path / "coach" / "german_high"
+    assert _png_pixels(plots / "bandwidth.png") > 10_000 and _png_pixels(plots / "robustness.png") > 10_000
+    assert _png_pixels(plots / "track.png") == 1
     assert not list(tmp_path.rglob("*.csv*"))                                     # no CSV unless asked
     # the report says which FMUs the co-simulated runs ran (this system file holds the pythonfmu ones)
     assert summary["config"]["fmus"] == "pythonfmu"
