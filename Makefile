@@ -31,11 +31,14 @@ fmus: setup
 # (--dist loadfile: a file's module fixtures, the demo's study among them, computed once), the
 # longest files first (tests/conftest.py; --no-loadscope-reorder keeps that order). The wall
 # time is printed last; pytest's own exit status is make's (5, no test ran, fails).
+# The own_process phase collects only the test files that mark a test own_process (collecting
+# every file to run three tests was 2.5 s of its 11); with PYTEST_ARGS, what they select.
 TEST_WORKERS ?= 2
 PYTEST_ARGS ?=
+OWN_PROCESS_FILES = $(if $(PYTEST_ARGS),,$(shell grep -rl --include='test_*.py' 'mark\.own_process' tests))
 test: fmus
 	@start=$$(date +%s); \
-	OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 $(PY) -m pytest -q -m own_process $(PYTEST_ARGS); \
+	OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 $(PY) -m pytest -q -m own_process $(OWN_PROCESS_FILES) $(PYTEST_ARGS); \
 	own=$$?; \
 	OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 $(PY) -m pytest -q -m "not own_process" \
 	    $(if $(filter 0,$(TEST_WORKERS)),,-n $(TEST_WORKERS) --dist loadfile --no-loadscope-reorder) $(PYTEST_ARGS); \
