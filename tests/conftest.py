@@ -168,11 +168,15 @@ def open_fmu():
             pass
 
 
-#: The test files that take longest (`pytest --durations=50`), started first when `make test`
-#: runs on several processes: pytest-xdist (--dist loadfile) hands whole files to its processes
-#: as they free up, and a long file handed out last would run alone at the end.
-LONGEST_FILES = ("test_demo.py", "test_report.py", "test_equality.py", "test_compare.py", "test_cluster.py",
-                 "test_interop_libcosim.py", "test_faults_runs.py", "test_study.py", "test_contract.py")
+#: The test files that take longest (`pytest --durations=0`, summed per file), longest first,
+#: started first when `make test` runs on several processes: pytest-xdist (--dist loadfile)
+#: hands whole files to its processes as they free up, and a long file handed out last would
+#: run alone at the end (test_tune.py, 19 s, ended one process 12 s after the other). Every file
+#: of 10 s or more, so that the files handed out last are the short ones.
+LONGEST_FILES = ("test_demo.py", "test_report.py", "test_equality.py", "test_cluster.py", "test_faults_runs.py",
+                 "test_contract.py", "test_interop_libcosim.py", "test_compare.py", "test_tune.py",
+                 "test_faults_signals.py", "test_convergence.py", "test_fmi3.py", "test_study.py", "test_track_c.py",
+                 "test_faults_study.py")
 
 
 def pytest_collection_modifyitems(config, items):
