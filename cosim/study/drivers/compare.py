@@ -14,9 +14,10 @@
    "holds" only where every figure's worst case reaches 60 %.
 
 Steps 2's error estimate, 3 and 4 are many small runs: they go through
-`cosim.study.drivers.runner.map_runs` in parallel, on the monolithic reference engine (the same
-libraries and coupling as the FMUs, in-process; the same numbers to rounding at about half the
-cost). Then the report is written (`cosim.study.output.report.write_report`).
+`cosim.study.drivers.runner.map_runs` in parallel, on ``options.engine``: the study's system
+through the master by default (its native FMUs), or the monolithic reference (the same
+libraries and coupling as the FMUs, in-process; the same numbers to rounding). Then the report
+is written (`cosim.study.output.report.write_report`).
 """
 from __future__ import annotations
 
@@ -325,7 +326,7 @@ def _tasks(study, options, designs, line_speeds, actuators) -> list[tuple[str, T
             half = dataclasses.replace(vehicle_study_config(study, v, design, options.speed_kmh),
                                        step_size=_step_size(study) / 2)
             for scenario in study.scenarios:
-                tasks.append(("error", Task(half, scenario, actuators, "reference", v.label)))
+                tasks.append(("error", Task(half, scenario, actuators, options.engine, v.label)))
         for scenario in scenarios:
             for speed in speeds_kmh(line_speeds[v], options.speed_fractions) if options.seeds else ():
                 for seed in range(1, options.seeds + 1):
