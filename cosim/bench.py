@@ -13,9 +13,10 @@ ratios are medians of the per-round ratios:
 - our master (`cosim.engine.master.run`, Gauss-Seidel and Jacobi, its fixed steps made by the
   compiled loop, `cosim.engine.compiled`; "Python loop": the same run with the steps made in
   Python, `exchange_loop="python"`) on the `.ssp`'s three FMUs. Its cost
-  per macro step is (T(long run) - T(short run)) / (difference in steps): both are complete
-  runs, so loading and initializing the FMUs cancel out (the track profile is given the same
-  length in both, so its generation cancels too);
+  per macro step is the wall time of the steps from t = 0.5 s to the end of one complete run,
+  per step, taken by an observer (`Stopwatch`): loading, initializing and the first steps stay
+  out, as in libcosim's child below (the differential timing of a long and a short run, used
+  before, lost a fast loop's 10 ms of stepping in the initialization's noise);
 - OSP libcosim (libcosimpy) running the same `.ssp` at the same step, in a child Python kept
   alive for the whole bench (as in the tests: a crash there must not end the bench). The child
   times `execution.step(n)` itself, after a warm-up, with and without a time-series observer
@@ -50,6 +51,7 @@ import time
 from pathlib import Path
 
 from .bench_common import interleaved_rounds, machine, write_markdown
+from .engine.observers import Observer
 
 ROOT = Path(__file__).resolve().parent.parent
 DEFAULT_SSP = ROOT / "fmus" / "RailVehicle.ssp"
@@ -267,17 +269,49 @@ class LibcosimChild:
 
 # --- our master, the hand loop, the reference -----------------------------------------------
 
-def _per_step(run_to, long_s: float, label: str) -> float:
-    """Seconds per macro step of `run_to(stop_time)` (a complete run returning a RunResult):
-    (T(long) - T(short)) / extra steps, so that loading and initializing cancel out."""
-    times = {}
-    for stop in (SHORT_S, long_s):
-        t0 = time.perf_counter()
-        result = run_to(stop)
-        times[stop] = time.perf_counter() - t0
-        if result.status != "complete":
-            raise RuntimeError(f"{label} failed: {result.error}")
-    return (times[long_s] - times[SHORT_S]) / round((long_s - SHORT_S) / result.step_size)
+class Stopwatch(Observer):
+    """An observer that times a run's stepping alone: the wall time from the first point it sees
+    at or after ``from_point`` to the run's last point, per macro step between them. Loading,
+    initializing and the first steps (the first matrix exponentials, caches) stay out, as they
+    do in libcosim's child, which times `execution.step(n)` after a warm-up. It takes the
+    compiled loop's blocks whole (a block is seen at its last point)."""
+
+    def __init__(self, from_point: int):
+        self.from_point = from_point
+        self.first = self.last = None
+
+    def start(self, info):
+        self.first = self.last = None
+        self._final = info.n_steps
+
+    def observe(self, k, t, signals):
+        if k == self.from_point or k == self._final:   # two comparisons a point: the Python loop stays as it is
+            self._mark(k)
+
+    def observe_block(self, k, times, table):
+        if k + times.size - 1 >= self.from_point:
+            self._mark(k + times.size - 1)
+
+    def _mark(self, k: int) -> None:
+        now = time.perf_counter()
+        if self.first is None:
+            self.first = (k, now)
+        self.last = (k, now)
+
+    def per_step(self) -> float:
+        (k0, t0), (k1, t1) = self.first, self.last
+        return (t1 - t0) / (k1 - k0)
+
+
+def _per_step(run_with, long_s: float, label: str) -> float:
+    """Seconds per macro step of ``run_with(stop_time, observers)`` (a complete run returning a
+    RunResult), timed by a `Stopwatch` from t = SHORT_S to the end: the steps the other
+    contenders time."""
+    watch = Stopwatch(round(SHORT_S / BENCH_STEP_S))
+    result = run_with(long_s, [watch])
+    if result.status != "complete":
+        raise RuntimeError(f"{label} failed: {result.error}")
+    return watch.per_step()
 
 
 def master_per_step(ssp_path: Path, algorithm: str, long_s: float, overrides: dict,
@@ -285,8 +319,9 @@ def master_per_step(ssp_path: Path, algorithm: str, long_s: float, overrides: di
     """Seconds per macro step of `cosim.engine.master.run` (``exchange_loop`` as RunConfig's:
     "auto" makes the steps in C where it can, "python" in Python)."""
     from .engine.master import RunConfig, run
-    return _per_step(lambda stop: run(RunConfig(ssp_path, stop_time=stop, algorithm=algorithm,
-                                                overrides=overrides, progress=False, exchange_loop=exchange_loop)),
+    return _per_step(lambda stop, observers: run(RunConfig(ssp_path, stop_time=stop, algorithm=algorithm,
+                                                           overrides=overrides, progress=False,
+                                                           exchange_loop=exchange_loop), observers=observers),
                      long_s, f"master run on {ssp_path.name}")
 
 
@@ -294,8 +329,8 @@ def reference_per_step(ssp_path: Path, long_s: float, overrides: dict) -> float:
     """Seconds per macro step of the monolithic reference (in-process slaves, same algorithm)."""
     from .engine.master import RunConfig
     from .study.evaluation.reference import run_reference
-    return _per_step(lambda stop: run_reference(RunConfig(ssp_path, stop_time=stop, overrides=overrides,
-                                                          progress=False)),
+    return _per_step(lambda stop, observers: run_reference(RunConfig(ssp_path, stop_time=stop, overrides=overrides,
+                                                                     progress=False), observers=observers),
                      long_s, "reference run")
 
 
@@ -660,7 +695,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--no-pin", action="store_true",
                         help="do not pin the bench (and libcosim) to one core; see docs/performance.md")
     parser.add_argument("--seconds", type=float, default=None,
-                        help=f"simulated time of the long run [s] (default: 4.5; the short one is {SHORT_S} s)")
+                        help=f"simulated time of the timed runs [s] (default: 4.5; each is timed from {SHORT_S} s on)")
     parser.add_argument("--out", type=Path, default=DEFAULT_OUT, help=f"markdown to update (default: {DEFAULT_OUT})")
     parser.add_argument("--no-write", action="store_true", help="print only")
     parser.add_argument("--studies", action="store_true",
