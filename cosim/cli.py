@@ -147,11 +147,16 @@ def _compare_options(p: argparse.ArgumentParser):
                         "each run's JSON (status, configuration) only")
 
 
+def _engine_option(p: argparse.ArgumentParser, runs: str) -> None:
+    p.add_argument("--engine", choices=("cosim", "reference"), default="cosim",
+                   help=f"how {runs} are simulated: cosim, the system's FMUs through the master (the native "
+                        "ones by default, the fastest); reference, the monolithic reference (the pythonfmu FMUs' "
+                        "libraries in-process, no FMI) (default: cosim)")
+
+
 def _multi_run_options(p: argparse.ArgumentParser, out_default: str, resume_help: str):
     """What sweep and tune share: the simulation engine, the output folder, resume, the cluster."""
-    p.add_argument("--engine", choices=("cosim", "reference"), default="cosim",
-                   help="cosim: the FMUs through the master (the native ones by default, the fastest); "
-                        "reference: the pythonfmu FMUs' libraries in-process, without FMI (default: cosim)")
+    _engine_option(p, "the runs")
     p.add_argument("--out", type=Path, default=Path(out_default), help=f"output folder (default: {out_default}/)")
     p.add_argument("--resume", action="store_true", help=resume_help)
     p.add_argument("--workers", type=int, default=None, metavar="N",
@@ -190,6 +195,7 @@ def _runner(args):
 
 
 def _run_parser(p: argparse.ArgumentParser) -> None:
+    from .engine.execution import EXCHANGE_LOOPS
     from .engine.recorders import RECORDERS
     _add_run_options(p)
     p.add_argument("--record", action="append", default=None, metavar="COMPONENT.VARIABLE",
@@ -199,7 +205,7 @@ def _run_parser(p: argparse.ArgumentParser) -> None:
                         + " (default: csv)")
     p.add_argument("--out", type=Path, default=Path("results"), help="output folder (default: results/)")
     p.add_argument("--name", default="result", help="file name stem (default: result)")
-    p.add_argument("--exchange-loop", choices=("auto", "python"), default="auto",
+    p.add_argument("--exchange-loop", choices=EXCHANGE_LOOPS, default="auto",
                    help="auto: the fixed steps made in C where the run allows it (FMUs only, a fixed-step "
                         "algorithm, no override), the same numbers bit for bit; python: every step in Python "
                         "(default: auto)")
@@ -207,10 +213,7 @@ def _run_parser(p: argparse.ArgumentParser) -> None:
 
 def _compare_parser(p: argparse.ArgumentParser) -> None:
     _compare_options(p)
-    p.add_argument("--engine", choices=("cosim", "reference"), default="cosim",
-                   help="how the error estimate, bandwidth and robustness runs are simulated: cosim, the "
-                        "system's FMUs through the master; reference, the monolithic reference (the pythonfmu "
-                        "FMUs' libraries in-process, no FMI) (default: cosim)")
+    _engine_option(p, "the error estimate, bandwidth and robustness runs")
     p.add_argument("--out", type=Path, default=Path("report"), help="report folder (default: report/)")
 
 

@@ -93,10 +93,15 @@ def _unrasterized_plots():
     are rasterized in tests/test_report.py (every scenario plot, checked sized and not blank by
     test_pngs_are_valid_and_referenced, and those of runs cut short), in tests/test_compare.py
     (the bandwidth and robustness plots: `unrasterized_scenario_plots`) and by `make demo` in CI."""
-    from cosim.study.output import report_plots
     with pytest.MonkeyPatch.context() as patch:
-        patch.setattr(report_plots, "_png", lambda fig: ONE_PIXEL_PNG)
+        _one_pixel_pngs(patch)
         yield
+
+
+def _one_pixel_pngs(patch: pytest.MonkeyPatch) -> None:
+    """Every PNG the report's plots write is ONE_PIXEL_PNG while ``patch`` holds."""
+    from cosim.study.output import report_plots
+    patch.setattr(report_plots, "_png", lambda fig: ONE_PIXEL_PNG)
 
 
 #: `_unrasterized_plots` for one test, and for a module's fixtures (a study computed once per file).
@@ -118,7 +123,7 @@ def unrasterized_scenario_plots():
     def unrasterized(draw):
         def drawn(*args, **kwargs):
             with pytest.MonkeyPatch.context() as inner:
-                inner.setattr(report_plots, "_png", lambda fig: ONE_PIXEL_PNG)
+                _one_pixel_pngs(inner)
                 return draw(*args, **kwargs)
         return drawn
     with pytest.MonkeyPatch.context() as patch:

@@ -1,13 +1,14 @@
 """The fixed-step loop in C: the macro steps and the exchange plan of a block of points with no
 Python call between them (`c/fixed_step_loop.c`), for runs whose every slave is an FMU.
 
-    loop = fixed_step_loop(coupling, algorithm, observers)   # None: the run takes the Python loop
+    loop = fixed_step_loop(coupling, algorithm, bounds)      # None: the run takes the Python loop
     rows, ending = loop.run(start, base, count, steps)       # loop.times[:rows], loop.table[:rows]
 
 The execution (`cosim.engine.execution`) hands each block's table to the observers
 (`Observer.observe_block`) and raises for the call that failed (`FixedStepLoop.error`). The C
 makes the calls of the algorithm's bound plan on the same buffers, in the same order and with
-the same arithmetic as the Python loop, which it equals bit for bit (tests/test_compiled_loop.py).
+the same arithmetic as the Python loop, which it equals bit for bit
+(tests/native_c/test_compiled_loop.py).
 
 It serves a run when the algorithm's step and exchange are the base class's (the plan says it
 all: every fixed-step algorithm of `cosim.engine.algorithms`), every slave is an FMU loaded by

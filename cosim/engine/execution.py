@@ -37,6 +37,12 @@ from .slave import CosimError
 #: (`cosim.engine.compiled`), else in Python; "python", always in Python.
 EXCHANGE_LOOPS = ("auto", "python")
 
+
+def check_exchange_loop(exchange_loop: str) -> None:
+    """ValueError unless ``exchange_loop`` is one of EXCHANGE_LOOPS."""
+    if exchange_loop not in EXCHANGE_LOOPS:
+        raise ValueError(f"exchange_loop = {exchange_loop!r} is not allowed: must be one of {EXCHANGE_LOOPS}")
+
 __all__ = ["Clock", "Diverged", "Execution", "interrupted_error"]
 
 
@@ -87,8 +93,7 @@ class Execution:
 
     def __init__(self, slaves: dict, sources: dict, algorithm: CouplingAlgorithm,
                  observers: list[Observer] = (), manipulators=(), exchange_loop: str = "auto"):
-        if exchange_loop not in EXCHANGE_LOOPS:
-            raise ValueError(f"exchange_loop = {exchange_loop!r} is not allowed: must be one of {EXCHANGE_LOOPS}")
+        check_exchange_loop(exchange_loop)
         self.exchange_loop = exchange_loop
         self.loop: compiled.FixedStepLoop | None = None   # the compiled loop, once initialized
         self.coupling = Coupling(slaves, sources)

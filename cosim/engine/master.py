@@ -32,7 +32,7 @@ from cosim.fmi_rules import settable
 from . import ssp
 from .algorithms import make_algorithm
 from .blas import one_blas_thread
-from .execution import EXCHANGE_LOOPS, Execution
+from .execution import Execution, check_exchange_loop
 from .interface import check_replacement, declared_range, load_model_description, typed_value
 from .observers import DivergenceWatch, InterruptWatch, Observer, ProgressBar
 from .recorders import MemoryRecorder, Recorder
@@ -295,9 +295,8 @@ def run(config: RunConfig, observers: list[Observer] = (), manipulators=(),
 
 def _run(config: RunConfig, observers, manipulators, slave_factory: SlaveFactory,
          recorder: Recorder | None, work_root: Path | None) -> RunResult:
-    make_algorithm(config.algorithm)   # a bad name fails before anything is read
-    if config.exchange_loop not in EXCHANGE_LOOPS:
-        raise ValueError(f"exchange_loop = {config.exchange_loop!r} is not allowed: must be one of {EXCHANGE_LOOPS}")
+    make_algorithm(config.algorithm)   # a bad name fails before anything is read, as a bad loop does
+    check_exchange_loop(config.exchange_loop)
     system = ssp.read_ssp(Path(config.ssp_path))
     grid = time_grid(system, config)
     work_dir = Path(tempfile.mkdtemp(prefix="cosim_", dir=work_root))

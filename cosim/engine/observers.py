@@ -202,8 +202,8 @@ class ProgressBar(Observer):
             self._bar.update(min(self.every, self._n - self._bar.n))
 
     def observe_block(self, k: int, times: np.ndarray, table: np.ndarray) -> None:
-        if self._bar is not None:
-            for point in range(-(-max(k, 1) // self.every) * self.every, k + times.size, self.every):
+        if self._bar is not None:   # an update at each point of the block that `observe` updates at
+            for _ in range(-(-max(k, 1) // self.every) * self.every, k + times.size, self.every):
                 self._bar.update(min(self.every, self._n - self._bar.n))
 
     def finish(self, outcome: Outcome) -> None:

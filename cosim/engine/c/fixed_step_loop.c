@@ -146,10 +146,8 @@ static long long block(const Plan *plan, double start, double base, long long co
     return steps;
 }
 
-/* Up to `steps` macro steps of `base` [s] from point `count` (time start + count * base).
- * Row k of `times` and `table` (n_signals wide) gets the point after step k. Returns the rows
- * written, also kept in `ending` (for a caller whose interpreter raised on the way back);
- * `ending` says why the block ended. */
+/* `block`, its rows also kept in `ending->rows`: a Python caller whose interpreter raised on the
+ * way back (a pending SIGINT) loses the return value, not the rows. */
 __attribute__((visibility("default")))
 long long cosim_fixed_steps(const Plan *plan, double start, double base, long long count, long long steps,
                             double *times, double *table, Ending *ending)
