@@ -22,12 +22,17 @@ def system_ssp(fmu_dir):
     return write_system_ssp(fmu_dir)
 
 
-#: The many-run studies in this process: tests/test_demo.py runs them on a local cluster (the
-#: default, one worker per core) and the test below checks one condition on one worker or two.
-#: On the monolithic reference (the demo test runs the default, the co-simulation): its seed 1
-#: at the line speed is then an independent computation of the headline co-simulation.
+@pytest.fixture(scope="module")
+def native_ssp(native_fmu_dir):
+    return write_system_ssp(native_fmu_dir)
+
+
+#: The many-run studies in this process, co-simulated (the default engine) on the native FMUs,
+#: as `make demo` runs them: tests/test_demo.py checks the headline co-simulation against the
+#: monolithic reference, tests/native_c/test_equality.py the native FMUs against the pythonfmu
+#: ones bit for bit, and the test below one condition on one worker or two.
 SMALL = CompareOptions(vehicles=(VehicleSpec("coach"),), actuator=ActuatorSpec("5 kN, 4 Hz", 5e3, 4.0), seeds=2,
-                       speed_fractions=(0.5, 1.0), bandwidths_hz=(2.0,), workers=0, engine="reference")
+                       speed_fractions=(0.5, 1.0), bandwidths_hz=(2.0,), workers=0)
 
 
 #: The horizon of the small study [s]: what it asserts (which runs, which tables, the reference
@@ -43,11 +48,11 @@ def _png_pixels(path) -> int:
     return int.from_bytes(head[16:20], "big") * int.from_bytes(head[20:24], "big")
 
 
-def test_compare_of_one_vehicle_writes_its_design_headline_and_many_run_studies(system_ssp, tmp_path,
+def test_compare_of_one_vehicle_writes_its_design_headline_and_many_run_studies(native_ssp, tmp_path,
                                                                             unrasterized_scenario_plots):
     # the bandwidth and robustness plots rasterized (here only, besides make demo); the scenario
     # plots are rasterized in tests/test_report.py
-    study = StudyConfig(system_ssp, scenarios=("german_high",), stop_time=SMALL_STOP_S)
+    study = StudyConfig(native_ssp, scenarios=("german_high",), stop_time=SMALL_STOP_S)
     lines = []
     path = compare(study, tmp_path, SMALL, echo=lines.append)
     summary = json.loads((tmp_path / "summary.json").read_text())
@@ -60,13 +65,14 @@ def test_compare_of_one_vehicle_writes_its_design_headline_and_many_run_studies(
     conditions = vehicle["conditions"]
     assert sorted((c["seed"], c["speed_kmh"], c["actuator"]["name"]) for c in conditions) == sorted(
         (seed, speed, a) for seed in (1, 2) for speed in (150.0, 300.0) for a in ("5 kN, 4 Hz", "ideal"))
-    # the reference engine's seed 1 at the line speed is the headline co-simulation, to rounding
+    # the robustness study's seed 1 at the line speed is the headline run: the same condition, to
+    # rounding (its figures summed over a table of fewer columns)
     for entry in summary["scenarios"]:
         same = next(c for c in conditions if (c["seed"], c["speed_kmh"]) == (1, 300.0)
                     and c["actuator"]["name"] == entry["labels"]["actuator"])
         for f, value in same["figures"].items():
             symbol, stat = f.split(".")
-            assert entry["main_table"][symbol][f"{stat}_improvement_pct"] == pytest.approx(value, abs=1e-6)
+            assert entry["main_table"][symbol][f"{stat}_improvement_pct"] == pytest.approx(value, rel=1e-12, abs=1e-12)
             assert entry["main_table"][symbol][f"{stat}_error_pp"] is not None
     # the bandwidth study: the chosen bandwidths at the real force limit, and the ideal actuator
     assert [(b["actuator"]["bandwidth_hz"], b["actuator"]["force_limit_n"]) for b in vehicle["bandwidth"]] == [
@@ -84,9 +90,10 @@ def test_compare_of_one_vehicle_writes_its_design_headline_and_many_run_studies(
     assert _png_pixels(plots / "bandwidth.png") > 10_000 and _png_pixels(plots / "robustness.png") > 10_000
     assert _png_pixels(plots / "track.png") == 1
     assert not list(tmp_path.rglob("*.csv*"))                                     # no CSV unless asked
-    # the report says which FMUs the co-simulated runs ran (this system file holds the pythonfmu ones)
-    assert summary["config"]["fmus"] == "pythonfmu"
-    assert f"The co-simulated runs ran the **pythonfmu** FMUs of `{system_ssp}`." in text
+    # the report says which FMUs the co-simulated runs ran (tests/native_c/test_native_system.py
+    # tells the flavours of other system files apart)
+    assert summary["config"]["fmus"] == "native"
+    assert f"The co-simulated runs ran the **native** FMUs of `{native_ssp}`." in text
 
 
 def test_a_condition_gives_the_same_numbers_on_one_worker_or_two(system_ssp):

@@ -15,8 +15,10 @@ STOP_S = 2.0
 
 
 @pytest.fixture(scope="module")
-def system_ssp(fmu_dir):
-    return write_system_ssp(fmu_dir)
+def system_ssp(native_fmu_dir):
+    # the native FMUs, as the study runs them: the rules are arithmetic on the runs' figures, and
+    # the native FMUs give the pythonfmu ones' numbers bit for bit (tests/native_c/test_equality.py)
+    return write_system_ssp(native_fmu_dir)
 
 
 def _pair(system_ssp, step, algorithm="gauss-seidel", scenario="paper_bounded", active=None):

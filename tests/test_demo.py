@@ -43,12 +43,15 @@ REPORT_RESOLUTION_PP = 0.05
 #: horizon, so the independent runs here run the same 3 s. (EN 12299's 5 s blocks need longer
 #: runs: tests/test_report.py checks those.) Two seeds: seed 1 is the headline condition, seed 2
 #: another one. The bandwidths: the headline's 10 Hz, the two above it the physics assertion
-#: compares it with, and a low one.
+#: compares it with, and a low one. The many-run studies run in this process (--workers 0):
+#: `make demo` runs them on a local Dask cluster, whose rows tests/test_cluster.py and
+#: tests/test_compare.py check to be the serial ones bit for bit; here the cluster's start and its
+#: two workers' imports were a quarter of the study's time.
 STOP_S = 3.0
 SEEDS = 2
 BANDWIDTHS_HZ = (0.5, 10.0, 20.0, 50.0)
 DEMO_ARGS = ["--stop-time", f"{STOP_S:g}", "--seeds", str(SEEDS),
-             "--bandwidths", ",".join(f"{b:g}" for b in BANDWIDTHS_HZ)]
+             "--bandwidths", ",".join(f"{b:g}" for b in BANDWIDTHS_HZ), "--workers", "0"]
 
 
 def _figures(passive: dict, active: dict) -> dict[str, float]:

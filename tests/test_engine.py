@@ -242,3 +242,32 @@ def test_a_model_refusal_reaches_the_reference_run_with_the_models_own_words(sys
     assert r.refused and r.status == "partial"
     assert "component 'plant': fmi2ExitInitializationMode" in r.error
     assert "the mass of y_c (1e-300 kg)" in r.error
+
+
+# --- model descriptions, read once per FMU content -------------------------------------------
+
+def _with_guid(source, target, guid: str) -> None:
+    """A copy of the FMU ``source`` at ``target`` whose model description has another GUID."""
+    with zipfile.ZipFile(source) as old, zipfile.ZipFile(target, "w") as new:
+        for item in old.infolist():
+            data = old.read(item)
+            if item.filename == "modelDescription.xml":
+                text = data.decode("utf-8")
+                start = text.index('guid="') + len('guid="')
+                data = (text[:start] + guid + text[text.index('"', start):]).encode("utf-8")
+            new.writestr(item, data)
+
+
+def test_a_model_description_is_read_once_per_file_content_and_again_when_the_file_changes(fmu_dir, tmp_path):
+    from cosim.engine.interface import load_model_description
+    original = fmu_dir / "SkyhookController.fmu"
+    copy = tmp_path / "copy.fmu"
+    copy.write_bytes(original.read_bytes())
+    first = load_model_description(original, "controller")
+    assert load_model_description(copy, "controller") is first    # the same content at another path
+    # the file rewritten in place (another build at the same path): its own description
+    _with_guid(original, tmp_path / "edited.fmu", "{00000000-0000-0000-0000-000000000001}")
+    copy.write_bytes((tmp_path / "edited.fmu").read_bytes())
+    again = load_model_description(copy, "controller")
+    assert again.guid == "{00000000-0000-0000-0000-000000000001}" != first.guid
+    assert load_model_description(original, "controller") is first

@@ -69,12 +69,20 @@ def ms_ssp(fmu_dir) -> Path:
     return write_system_ssp(fmu_dir, fmu_dir / "RailVehicle_1ms.ssp", rail_vehicle_system(step_size_s=1e-3))
 
 
+#: The figures' pair runs on the native FMUs: the passive and the active system. The figures do not
+#: hang on the flavour (tests/native_c/test_equality.py: the native FMUs give the pythonfmu ones'
+#: numbers bit for bit), and libcosim with the pythonfmu FMUs is the subject of the tests above.
 @pytest.fixture(scope="module")
-def passive_ssp(fmu_dir) -> Path:
+def native_system_ssp(native_fmu_dir) -> Path:
+    return write_system_ssp(native_fmu_dir)
+
+
+@pytest.fixture(scope="module")
+def native_passive_ssp(native_fmu_dir) -> Path:
     system = rail_vehicle_system()
     components = tuple(dataclasses.replace(c, parameters={**c.parameters, "law": 0}) if c.name == CONTROLLER else c
                        for c in system.components)
-    return write_system_ssp(fmu_dir, fmu_dir / "RailVehicle_passive.ssp",
+    return write_system_ssp(native_fmu_dir, native_fmu_dir / "RailVehicle_passive.ssp",
                             dataclasses.replace(system, components=components))
 
 
@@ -194,27 +202,27 @@ def _study_pair(system_ssp, algorithm: str, step_s: float | None) -> dict[str, d
     return {label: {n: r.column(n) for n in cv.RECORDED} for label, r in runs.items()}
 
 
-def test_libcosim_gives_the_figures_of_our_master_and_of_the_study(system_ssp, passive_ssp, capsys):
+def test_libcosim_gives_the_figures_of_our_master_and_of_the_study(native_system_ssp, native_passive_ssp, capsys):
     """The 12 improvements, the peak force and Wz of a passive/active pair over 3 s at the .ssd's
     step: libcosim's (from its own samples) equal our Jacobi's on the same samples; Jacobi and
     Gauss-Seidel agree within 1 pp (and %); every one is within 1 pp of the study's converged
     figures (gauss-seidel-ramp at half the study's step)."""
     steps = round(FIGURES_S / SSP_STEP_S)
     lib = {}
-    for label, path in (("passive", passive_ssp), ("active", system_ssp)):
+    for label, path in (("passive", native_passive_ssp), ("active", native_system_ssp)):
         result, log = run_libcosim_time_series(path, steps, FIGURE_SERIES)
         assert result["ok"], log[-2000:]
         lib[label] = with_the_points_inputs(all_series(result), cv.RECORDED)   # samples 1..steps-1
     fs = 1.0 / SSP_STEP_S
     figures = {"libcosim": cv.figures_of(lib["passive"], lib["active"], fs)}
-    pairs = {alg: _study_pair(system_ssp, alg, None) for alg in cv.HOLDING_ALGORITHMS}   # at the .ssd's step
+    pairs = {alg: _study_pair(native_system_ssp, alg, None) for alg in cv.HOLDING_ALGORITHMS}   # at the .ssd's step
     window = {label: {n: v[1:steps] for n, v in pairs["jacobi"][label].items()} for label in ("passive", "active")}
     same_samples = cv.figures_of(window["passive"], window["active"], fs)
     assert max(cv.changes(figures["libcosim"], same_samples).values()) < 1e-6
     for alg, pair in pairs.items():
         figures[alg] = cv.figures_of(pair["passive"], pair["active"], fs)
     study_step = STUDY_STEP_S[DEFAULT_ALGORITHM] / 2
-    study = _study_pair(system_ssp, DEFAULT_ALGORITHM, study_step)
+    study = _study_pair(native_system_ssp, DEFAULT_ALGORITHM, study_step)
     figures["study"] = cv.figures_of(study["passive"], study["active"], 1.0 / study_step)
     assert max(cv.changes(figures["jacobi"], figures["gauss-seidel"]).values()) < 1.0
     for host in ("libcosim", "jacobi", "gauss-seidel"):

@@ -21,8 +21,10 @@ QUIET = {"echo": lambda s: None}
 
 
 @pytest.fixture(scope="module")
-def system_ssp(fmu_dir):
-    return write_system_ssp(fmu_dir)
+def system_ssp(native_fmu_dir):
+    # the sweeps co-simulate the native FMUs (the default engine and flavour, as a user's sweep
+    # does); the rows are checked against the monolithic reference (`_reference`)
+    return write_system_ssp(native_fmu_dir)
 
 
 def _rows(folder, name="sweep.csv"):
@@ -75,7 +77,7 @@ def test_every_row_is_compared_with_the_passive_run_on_its_own_track_and_speed(s
     # Two seeds, two speeds, two gains: four passive runs, each shared by the two gains on it.
     study = StudyConfig(system_ssp, scenarios=("german_high",), stop_time=0.6)
     sweep(study, ["controller.C_front+controller.C_rear=3e5,1.5e6", "seed=1,2", "speed=200,300"], tmp_path,
-          engine="reference", workers=0, plots=False, **QUIET)
+          engine="cosim", workers=0, plots=False, **QUIET)
     rows, passives = _rows(tmp_path), _rows(tmp_path, "passive.csv")
     assert len(rows) == 8 and len(passives) == 4
     assert {(p["track.seed"], p["speed [km/h]"]) for p in passives} == {(s, v) for s in "12" for v in ("200", "300")}
@@ -95,7 +97,7 @@ def test_every_row_is_compared_with_the_passive_run_on_its_own_track_and_speed(s
 
 def test_several_scenarios_in_one_study(system_ssp, tmp_path):
     study = StudyConfig(system_ssp, scenarios=("paper_bounded", "german_low"), stop_time=0.3)
-    sweep(study, ["controller.alpha=0.5,0.8"], tmp_path, engine="reference", workers=0, plots=False, **QUIET)
+    sweep(study, ["controller.alpha=0.5,0.8"], tmp_path, engine="cosim", workers=0, plots=False, **QUIET)
     rows, passives = _rows(tmp_path), _rows(tmp_path, "passive.csv")
     assert [(r["scenario"], r["controller.alpha"]) for r in rows] == [
         ("paper_bounded", "0.5"), ("paper_bounded", "0.8"), ("german_low", "0.5"), ("german_low", "0.8")]
@@ -159,7 +161,7 @@ def test_sweep_flags_a_law_that_grows_without_bound(system_ssp, tmp_path):
     # Its eigenvalues tell it before anything runs: "unstable", with the reason, not run.
     study = StudyConfig(system_ssp, scenarios=("paper_bounded",), stop_time=3.0)
     sweep(study, ["controller.alpha=0.3,0.5", "controller.C_front+controller.C_rear=1.5e6"], tmp_path,
-          engine="reference", workers=0, plots=False, **QUIET)
+          engine="cosim", workers=0, plots=False, **QUIET)
     unstable, complete = _rows(tmp_path)
     assert (unstable["status"], complete["status"]) == ("unstable", "complete")
     # A negative damper destabilises the loop at any speed, so there is no crossing to name:
@@ -169,7 +171,7 @@ def test_sweep_flags_a_law_that_grows_without_bound(system_ssp, tmp_path):
     # one is stable: only the run finds it.
     study = StudyConfig(system_ssp, scenarios=("paper_bounded",), stop_time=3.0, step_size=5e-3)
     sweep(study, ["controller.alpha=0.5", "controller.C_front+controller.C_rear=1.5e6"], tmp_path / "h5",
-          engine="reference", workers=0, plots=False, **QUIET)
+          engine="cosim", workers=0, plots=False, **QUIET)
     assert [r["status"] for r in _rows(tmp_path / "h5")] == ["diverged"]
 
 
@@ -181,7 +183,7 @@ def test_an_interrupted_study_resumes_where_it_stopped(system_ssp, tmp_path):
     study = StudyConfig(system_ssp, scenarios=("paper_bounded",), stop_time=0.3)
     specs = ["controller.alpha=0.5,0.8", "seed=1,2,3"]
     whole = tmp_path / "whole"
-    sweep(study, specs, whole, engine="reference", workers=0, plots=False, **QUIET)
+    sweep(study, specs, whole, engine="cosim", workers=0, plots=False, **QUIET)
     # A study cut short: two rows and one passive run lost, the last batch cut mid-line.
     cut = tmp_path / "cut"
     cut.mkdir()
@@ -192,16 +194,16 @@ def test_an_interrupted_study_resumes_where_it_stopped(system_ssp, tmp_path):
     passive_lines = (whole / "passive.csv").read_text().splitlines(keepends=True)
     (cut / "passive.csv").write_text("".join(passive_lines[:2] + passive_lines[3:]))
     said = []
-    sweep(study, specs, cut, engine="reference", workers=0, plots=False, resume=True, echo=said.append)
+    sweep(study, specs, cut, engine="cosim", workers=0, plots=False, resume=True, echo=said.append)
     assert "to run now: 2 active, 1 passive" in said[0]
     assert _without_wall_time(_rows(cut)) == _without_wall_time(_rows(whole))
     assert _without_wall_time(_rows(cut, "passive.csv")) == _without_wall_time(_rows(whole, "passive.csv"))
     said.clear()
-    sweep(study, specs, cut, engine="reference", workers=0, plots=False, resume=True, echo=said.append)
+    sweep(study, specs, cut, engine="cosim", workers=0, plots=False, resume=True, echo=said.append)
     assert "to run now: 0 active, 0 passive" in said[0]
     # Another study in the same folder is refused, not mixed in.
     with pytest.raises(ValueError, match="holds another study"):
-        sweep(study, ["controller.alpha=0.5,0.9", "seed=1,2,3"], cut, engine="reference", workers=0,
+        sweep(study, ["controller.alpha=0.5,0.9", "seed=1,2,3"], cut, engine="cosim", workers=0,
               resume=True, **QUIET)
     assert json.loads((cut / "study.json").read_text())["design"]["points"] == 6
 

@@ -21,9 +21,12 @@ SMALL = {"popsize": 3, "generations": 2}
 
 
 @pytest.fixture(scope="module")
-def system_ssp(fmu_dir):
-    # what is tested here does not hang on the step: the .ssp at 1 ms keeps the runs short
-    return write_system_ssp(fmu_dir, fmu_dir / "RailVehicle_1ms.ssp", rail_vehicle_system(step_size_s=1e-3))
+def system_ssp(native_fmu_dir):
+    # what is tested here does not hang on the step: the .ssp at 1 ms keeps the runs short. The
+    # tunings co-simulate the native FMUs (the default engine, as a user's tuning does); the
+    # chosen point is checked against the monolithic reference (`_independent`).
+    return write_system_ssp(native_fmu_dir, native_fmu_dir / "RailVehicle_1ms.ssp",
+                            rail_vehicle_system(step_size_s=1e-3))
 
 
 @pytest.fixture(scope="module")
@@ -58,11 +61,11 @@ def test_the_pareto_front_is_the_set_no_candidate_dominates():
 
 def test_tuning_chooses_the_best_candidate_within_the_limits(system_ssp, study, tmp_path):
     # The unconstrained tuning first; then a force limit below its choice, which must bind.
-    free = tune(study, TuneConfig(over=("seed=1,2",), seed=2, **SMALL), tmp_path / "free", engine="reference",
-                workers=0, echo=lambda s: None)
+    free = tune(study, TuneConfig(over=("seed=1,2",), seed=2, **SMALL), tmp_path / "free", workers=0,
+                echo=lambda s: None)
     limit = 0.6 * free.chosen.force_n
     result = tune(study, TuneConfig(over=("seed=1,2",), seed=2, max_force_n=limit, **SMALL), tmp_path / "limited",
-                  engine="reference", workers=0, echo=lambda s: None)
+                  workers=0, echo=lambda s: None)
     chosen = result.chosen
     assert chosen.force_n <= limit < free.chosen.force_n and chosen.objective >= free.chosen.objective
     rows = _rows(tmp_path / "limited" / "tune.csv")
@@ -92,9 +95,9 @@ def test_tuning_chooses_the_best_candidate_within_the_limits(system_ssp, study, 
 
 def test_a_resumed_tuning_runs_nothing_again(study, tmp_path):
     config = TuneConfig(over=("seed=1",), laws=("skyhook",), seed=3, **SMALL)
-    first = tune(study, config, tmp_path, engine="reference", workers=0, echo=lambda s: None)
+    first = tune(study, config, tmp_path, workers=0, echo=lambda s: None)
     said = []
-    again = tune(study, config, tmp_path, engine="reference", workers=0, resume=True, echo=said.append)
+    again = tune(study, config, tmp_path, workers=0, resume=True, echo=said.append)
     assert not [s for s in said if "runs," in s]   # no batch of runs
     assert again.active_options == first.active_options and len(again.candidates) == len(first.candidates)
     assert "controller.alpha" not in " ".join(first.active_options)   # the skyhook has no alpha
@@ -102,7 +105,7 @@ def test_a_resumed_tuning_runs_nothing_again(study, tmp_path):
 
 def test_tune_from_the_command_line_and_its_bad_input(system_ssp, tmp_path, capsys):
     out = tmp_path / "cli"
-    assert cosim_main(["tune", str(system_ssp), "--stop", "0.3", "--workers", "0", "--engine", "reference",
+    assert cosim_main(["tune", str(system_ssp), "--stop", "0.3", "--workers", "0",
                        "--popsize", "2", "--generations", "1", "--tune", "controller.alpha=0.5:1",
                        "--out", str(out)]) == 0
     assert "--active controller.alpha=" in capsys.readouterr().out

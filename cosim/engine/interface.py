@@ -9,26 +9,50 @@ from __future__ import annotations
 
 import math
 import numbers
+import threading
 import zipfile
 from pathlib import Path
 from xml.etree import ElementTree
 
 from fmpy import read_model_description
 
+from .atomic import file_digest
+
 #: fmi2Integer (and an Enumeration's value) is a 32-bit int.
 INT32_RANGE = (-2**31, 2**31 - 1)
+
+
+#: The model descriptions read so far in this process, by their FMU file's SHA-256 (at most
+#: _DESCRIPTIONS_KEPT, the oldest dropped first): every run of a study extracts the same FMUs into
+#: a folder of its own, and reading their descriptions again (zip, XML) was a third of a short
+#: run's time outside its steps. Shared read-only: no caller changes a description.
+_DESCRIPTIONS: dict[str, object] = {}
+_DESCRIPTIONS_KEPT = 32
+_DESCRIPTIONS_LOCK = threading.Lock()
 
 
 def load_model_description(path: Path, label: str, shown: str | None = None):
     """The FMU's model description, or a ValueError naming the file and what is wrong;
     ``shown`` is the file as the user knows it (an .ssp's member, ``system.ssp!resources/X.fmu``,
-    rather than where it was extracted), else ``path``."""
+    rather than where it was extracted), else ``path``. One read per file content and process."""
     path = Path(path)
     shown = str(path) if shown is None else shown
     if not path.is_file():
         raise FileNotFoundError(f"{label}: {shown} does not exist")
     if not zipfile.is_zipfile(path):
         raise ValueError(f"{label}: {shown} is not an FMU (not a zip archive)")
+    digest = file_digest(path)
+    md = _DESCRIPTIONS.get(digest)
+    if md is None:
+        md = _read_model_description(path, label, shown)
+        with _DESCRIPTIONS_LOCK:
+            while len(_DESCRIPTIONS) >= _DESCRIPTIONS_KEPT:
+                del _DESCRIPTIONS[next(iter(_DESCRIPTIONS))]
+            _DESCRIPTIONS[digest] = md
+    return md
+
+
+def _read_model_description(path: Path, label: str, shown: str):
     # The version first, from the root element alone: fmpy reads each version with its own
     # schema and fails on the wrong one with a message that does not say "version".
     try:

@@ -14,7 +14,8 @@ reaches 60 %).
 
 A task runs on the co-simulation of the study's system (``engine="cosim"``, the native FMUs by
 default) or on the monolithic reference (``"reference"``: the same libraries and coupling as the
-pythonfmu FMUs, in-process; the same numbers to rounding, tests/test_master.py).
+pythonfmu FMUs, in-process; the same numbers to rounding, tests/test_master.py), on the slaves
+the process keeps from run to run (`cosim.study.drivers.worker.run_here`).
 """
 from __future__ import annotations
 
@@ -27,15 +28,13 @@ import numpy as np
 
 from controller import ActuatorSpec
 
-from cosim.engine.master import RunConfig, run
+from cosim.engine.master import RunConfig
 
 from ..evaluation.figures import FIGURE_IDS, IMPROVEMENT_CLAIM_PCT, RECORDED, columns_of, pair_figures
-from ..evaluation.reference import run_reference
 from ..model.config import KMH_PER_MPS, NO_SATURATION_N, StudyConfig, merge
 from ..model.system import CONTROLLER
+from .worker import run_here
 
-#: How the runs of a task are simulated: the FMUs through the master, or the reference.
-ENGINES = {"cosim": run, "reference": run_reference}
 #: Speeds of the robustness runs, as fractions of the vehicle's line speed.
 SPEED_FRACTIONS = (0.5, 2.0 / 3.0, 5.0 / 6.0, 1.0)
 #: Seeds of the robustness runs: 1 .. ROBUSTNESS_SEEDS.
@@ -92,7 +91,7 @@ def evaluate(task: Task) -> tuple[ConditionResult, ...]:
     study = task.study
 
     def execute(config: RunConfig):   # what the figures need, not every output
-        result = ENGINES[task.engine](dataclasses.replace(config, record=list(RECORDED)))
+        result = run_here(dataclasses.replace(config, record=list(RECORDED)), task.engine)
         if result.interrupted:   # a task cut short by a stop is not a condition's result
             raise KeyboardInterrupt(result.error)
         return result

@@ -17,10 +17,11 @@ from types import SimpleNamespace
 
 from cosim.engine import ssp
 from cosim.engine.interface import load_model_description
-from cosim.engine.master import RunConfig, run, start_values
+from cosim.engine.master import RunConfig, fmu_slave, run, start_values
+from cosim.engine.results import RunResult
 
 from ..evaluation.figures import RECORDED
-from ..evaluation.reference import in_process_slave
+from ..evaluation.reference import in_process_slave, run_reference
 from ..evaluation.runs import ERROR, LOST, RunSummary, failed, summarize
 from ..model.config import StudyConfig
 from .runner import SharedFile, process_folder, process_slave_pool
@@ -68,20 +69,26 @@ def run_config(spec: RunSpec, context: StudyContext) -> RunConfig:
                      progress=False, replace={c: f.path() for c, f in context.replace})
 
 
+def run_here(config: RunConfig, engine: str = "cosim", reuse_fmus: bool = True) -> RunResult:
+    """``config`` run in this process on ``engine`` ("cosim": the FMUs; "reference": the same
+    libraries in-process), in the process's scratch folder (a worker's own: it goes with the
+    worker, also one ended mid-run), on the slaves the process keeps from run to run
+    (`process_slave_pool`: loaded once, reset between runs) unless ``reuse_fmus`` is False."""
+    if engine not in ENGINES:
+        raise ValueError(f"engine = {engine!r} is not allowed: must be one of {ENGINES}")
+    where = process_folder()
+    if engine == "reference":
+        factory = process_slave_pool(in_process_slave).factory if reuse_fmus else in_process_slave
+        return run_reference(config, slave_factory=factory, work_root=where)
+    return run(config, slave_factory=process_slave_pool().factory if reuse_fmus else fmu_slave, work_root=where)
+
+
 def evaluate_run(spec: RunSpec, context: StudyContext) -> RunSummary:
     """Run ``spec`` on this worker and summarize it; never raises for what the run does (a
     configuration the run refuses gives status "error" with the reason)."""
     t0 = time.perf_counter()
     try:
-        config = run_config(spec, context)
-        where = process_folder()   # a worker's own: it goes with the worker, also one ended mid-run
-        if context.engine == "reference":
-            factory = process_slave_pool(in_process_slave).factory if context.reuse_fmus else in_process_slave
-            result = run(config, slave_factory=factory, work_root=where)
-        elif context.reuse_fmus:
-            result = run(config, slave_factory=process_slave_pool().factory, work_root=where)
-        else:
-            result = run(config, work_root=where)
+        result = run_here(run_config(spec, context), context.engine, context.reuse_fmus)
     except Exception as err:
         return failed(ERROR, f"{type(err).__name__}: {err}", time.perf_counter() - t0)
     return summarize(result)

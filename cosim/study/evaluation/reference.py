@@ -42,11 +42,14 @@ def in_process_slave(name: str, fmu_path: Path, work_dir: Path, model_descriptio
     return InProcessSlave(name, cls, md, resources=None)
 
 
-def run_reference(config: RunConfig, observers=()) -> RunResult:
+def run_reference(config: RunConfig, observers=(), slave_factory=in_process_slave,
+                  work_root: Path | None = None) -> RunResult:
     """Run ``config`` with in-process slaves; results named and shaped like the master's.
 
+    ``slave_factory`` makes them (`in_process_slave`, or a pool of its slaves kept from run to
+    run); ``work_root`` is where the run extracts its files (None: a temporary folder).
     ``config.replace`` must name FMUs of this project (an FMU from another tool has no
     in-process model: ValueError)."""
-    result = run(config, observers=observers, slave_factory=in_process_slave)
+    result = run(config, observers=observers, slave_factory=slave_factory, work_root=work_root)
     result.config["reference"] = True
     return result

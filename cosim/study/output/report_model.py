@@ -15,6 +15,7 @@ number means: docs/report.md.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -477,7 +478,11 @@ class VehicleStability:
     statement: str | None                # when the margin does not hold: what the verdict measures
 
 
+@functools.lru_cache(maxsize=64)
 def _loop_stability(name: str, p: VehicleParameters, controller, top_kmh: float) -> LoopStability:
+    """One loop's stability (about 90 eigen-decompositions and a bisection), computed once per
+    process for its frozen parameters: a report written again (a rerun, a partial report) or
+    another report of the same vehicle and controller reuses it."""
     from ..model.stability import analyse_one, least_damped
     speeds_kmh = np.append(np.arange(STABILITY_GRID_KMH, top_kmh, STABILITY_GRID_KMH), top_kmh)
     found = analyse_one(p, speeds_kmh / KMH_PER_MPS, controller)
