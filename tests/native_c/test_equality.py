@@ -1,6 +1,7 @@
-"""The native FMUs equal the pythonfmu FMUs: every output within 1e-12 of its peak over 10 s at
-the study's step (or within a small factor of the reference's own rounding floor, where the
-reference itself is not reproducible to 1e-12; see tests/native_c/equality.py), for
+"""The native FMUs equal the pythonfmu FMUs: every output within 1e-12 of its peak over 2 s at
+the study's step (equality.RUN_S says why 2 s is enough; or within a small factor of the
+reference's own rounding floor, where the reference itself is not reproducible to 1e-12; see
+tests/native_c/equality.py), for
 
 - the plant alone, driven by the Python track library's outputs (cosim.track) and actuator
   forces: both vehicles (paper, high_speed) and the coach at 13 and 17 DOF with the options on
@@ -85,10 +86,10 @@ HOLD_STEPS = 10
 
 
 def steps_of(variable: bool) -> np.ndarray:
-    """10 s of steps: the study's, or ten sizes in turn from 0.5 to 0.95 ms, each held for
+    """RUN_S of steps: the study's, or ten sizes in turn from 0.5 to 0.95 ms, each held for
     HOLD_STEPS steps. A size comes back after nine others, more than the plant's cache of 8
     holds: every change of size misses the cache and computes the size's matrices again (about
-    1400 times in each flavour; a change at every step computed the same ten matrices 14 000
+    275 times in each flavour; a change at every step computed the same ten matrices 2750
     times, nine tenths of the test's time), and the steps between changes hit it."""
     if not variable:
         return np.full(int(round(RUN_S / STUDY_STEP_S)), STUDY_STEP_S)
@@ -204,7 +205,7 @@ def native_track(native_fmu_dir) -> Path:
 @pytest.mark.parametrize("source", list(TRACK_SOURCE_CODES))
 def test_the_track_alone_equals_the_pythonfmu_track(native_track, tmp_path, source):
     """Every track source under the high_speed vehicle's geometry and speed, from x0 = 25 m,
-    scaled by 0.8, 10 s at the study's step: every output within 1e-12 of its peak (the C
+    scaled by 0.8, RUN_S (2 s) at the study's step: every output within 1e-12 of its peak (the C
     track library's arithmetic is the Python library's; no floor is needed or measured)."""
     vehicle = plant.preset("high_speed")
     reals = {"V": vehicle.V, "l": vehicle.l, "l1": vehicle.l1, "b": vehicle.b, "x0": 25.0, "scale": 0.8}
