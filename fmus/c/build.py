@@ -15,6 +15,9 @@ numerics it uses, the generated model code, its model file, the FMI headers, `fm
 The linux64 binary is compiled from exactly that `sources/` folder with the system C compiler:
 optimized, `-fvisibility=hidden` so that only the FMI functions are exported, linked to the C
 library and libm only, no build path inside (the compiler runs in the folder on relative names).
+A C file the FMUs hold alike (the runtime, a version's shim, a model's numerics in both FMI
+versions) is compiled once per `build_native_fmus` (`compile_c`: the objects linked are the
+bytes one compiler call on all the files makes).
 
 The FMI 3.0 variant is the same model over the same core with the FMI 3.0 shim
 (`runtime/fmi3Functions.c`): its model description is the FMI 2.0 one translated element for
@@ -212,18 +215,94 @@ def available_platforms() -> list[Platform]:
     return [p for p in PLATFORMS if not p.cross or find_compiler(p) is not None]
 
 
-def compile_binary(sources: Path, dest: Path, platform: Platform = LINUX64, extra_flags: tuple[str, ...] = ()) -> Path:
+def compile_binary(sources: Path, dest: Path, platform: Platform = LINUX64, extra_flags: tuple[str, ...] = (),
+                   objects: dict | None = None) -> Path:
     """Compile the .c files of `sources` into the shared library `dest` (run in `sources`, on
-    relative names, so no path of this machine gets into the binary)."""
+    relative names, so no path of this machine gets into the binary). `objects`: see
+    `compile_c` (`build_native_fmus` keeps one over its FMUs: the runtime, a version's shim and
+    a model's numerics are compiled once for all the FMUs that hold them)."""
     c_files = sorted(p.name for p in sources.glob("*.c"))
-    dest.parent.mkdir(parents=True, exist_ok=True)
-    command = [_compiler(platform), *platform.flags, *extra_flags, "-I.", *c_files, "-o", str(dest.resolve()),
-               *platform.libraries]
-    proc = subprocess.run(command, cwd=sources, capture_output=True, text=True)
-    if proc.returncode != 0:
-        raise RuntimeError(f"compiling {dest.name} failed (exit {proc.returncode}):\n$ {' '.join(command)}\n"
-                           f"{proc.stdout}{proc.stderr}")
+    done = compile_c(_compiler(platform), [*platform.flags, *extra_flags], sources, c_files, dest,
+                     platform.libraries, objects)
+    if done.returncode != 0:
+        raise RuntimeError(f"compiling {dest.name} failed (exit {done.returncode}):\n$ {done.command}\n{done.output}")
     return dest
+
+
+@dataclass
+class Compiled:
+    """What `compile_c` did: the exit status (0: `output` is made), the diagnostics of every
+    compiler call (those of the objects taken from `objects` included) and the failed command."""
+    returncode: int
+    output: str
+    command: str = ""
+
+
+def compile_c(compiler: str, flags: list[str], folder: Path, c_files: list[str], output: Path,
+              libraries: tuple[str, ...] | list[str] = (), objects: dict | None = None) -> Compiled:
+    """Compile the C files `c_files` of `folder` (names in it; the compiler runs there, with
+    `-I.`) with `flags` and link them with `libraries` into `output`.
+
+    Each file is compiled on its own (`-c`) and the objects are linked in the order given: what
+    the compiler driver does with all the files on one command line, the same bytes. `objects`
+    (a dict the caller keeps over several builds) holds the objects compiled so far, with their
+    diagnostics, by what makes them (the compiler, the flags, the file's name and bytes and
+    those of every header of `folder` it includes, by the compiler's own list, `-MM`): a file
+    that several builds share is compiled once. (With `-g`, the debug information of such an
+    object names the folder it was first compiled in: a file of the same bytes.)"""
+    objects = {} if objects is None else objects
+    output = Path(output)
+    output.parent.mkdir(parents=True, exist_ok=True)
+    diagnostics = []
+
+    def run(command: list[str]) -> subprocess.CompletedProcess:
+        proc = subprocess.run(command, cwd=folder, capture_output=True, text=True)
+        diagnostics.append(proc.stdout + proc.stderr if proc.returncode else proc.stderr)
+        return proc
+
+    def failed(proc, command) -> Compiled:
+        return Compiled(proc.returncode, "".join(diagnostics), " ".join(command))
+
+    command = [compiler, *flags, "-I.", "-MM", *c_files]
+    rules = run(command)
+    if rules.returncode != 0:
+        return failed(rules, command)
+    diagnostics.pop()   # the dependency listing's: the compiles below give them again
+    keys = _object_keys(compiler, flags, folder, c_files, rules.stdout)
+    with tempfile.TemporaryDirectory(prefix="objects_") as tmp:
+        object_files = []
+        for name, key in zip(c_files, keys):
+            path = Path(tmp) / f"{len(object_files)}_{Path(name).stem}.o"
+            if key not in objects:
+                command = [compiler, *flags, "-I.", "-c", name, "-o", str(path)]
+                proc = run(command)
+                if proc.returncode != 0:
+                    return failed(proc, command)
+                objects[key] = (path.read_bytes(), diagnostics[-1])
+            else:
+                path.write_bytes(objects[key][0])
+                diagnostics.append(objects[key][1])
+            object_files.append(str(path))
+        command = [compiler, *flags, *object_files, "-o", str(output.resolve()), *libraries]
+        proc = run(command)
+        if proc.returncode != 0:
+            return failed(proc, command)
+    return Compiled(0, "".join(diagnostics))
+
+
+def _object_keys(compiler: str, flags: list[str], folder: Path, c_files: list[str], rules: str) -> list[str]:
+    """Per C file, a digest of what its object is made of (`compile_c`), from the compiler's
+    `-MM` rules `rules` (`name.o: name.c header.h ...`, one per file, in order)."""
+    dependencies = [line.split(":", 1)[1].split() for line in rules.replace("\\\n", " ").splitlines() if ":" in line]
+    if [deps[0] if deps else None for deps in dependencies] != list(c_files):
+        raise RuntimeError(f"{compiler} -MM listed the dependencies of {[d[:1] for d in dependencies]}, not of {c_files}")
+    keys = []
+    for deps in dependencies:
+        digest = hashlib.sha256("\0".join([compiler, *flags]).encode() + b"\0\0")
+        for dep in deps:
+            digest.update(dep.encode() + b"\0" + (folder / dep).read_bytes() + b"\0")
+        keys.append(digest.hexdigest())
+    return keys
 
 
 def model_description(model: NativeModel, guid: str | None, source_names: list[str]) -> ET.Element:
@@ -390,9 +469,10 @@ def model_description_of(fmi: FmiVersion, model: NativeModel, guid: str | None, 
     return fmi2 if fmi is FMI2 else fmi3_model_description(fmi2, guid)
 
 
-def build_native_fmu(model: NativeModel, dest: Path, fmi: FmiVersion = FMI2) -> Path:
+def build_native_fmu(model: NativeModel, dest: Path, fmi: FmiVersion = FMI2, objects: dict | None = None) -> Path:
     """Build one native FMU of FMI version `fmi` into `dest` (written atomically); its path.
-    The binary of each platform whose compiler is present (`available_platforms`)."""
+    The binary of each platform whose compiler is present (`available_platforms`); `objects`
+    the objects compiled for other FMUs of the same build (`compile_binary`)."""
     dest = Path(dest)
     dest.mkdir(parents=True, exist_ok=True)
     guid = fmu_guid(model, fmi)
@@ -406,7 +486,7 @@ def build_native_fmu(model: NativeModel, dest: Path, fmi: FmiVersion = FMI2) -> 
         binaries = {}
         for platform in available_platforms():
             so = compile_binary(sources, Path(tmp) / platform.name / f"{model.model_identifier}{platform.suffix}",
-                                platform)
+                                platform, objects=objects)
             binaries[f"binaries/{fmi.binaries_folder(platform)}/{model.model_identifier}{platform.suffix}"] = \
                 so.read_bytes()
         xml = _xml_bytes(model_description_of(fmi, model, guid, names))
@@ -432,7 +512,9 @@ def build_native_fmu(model: NativeModel, dest: Path, fmi: FmiVersion = FMI2) -> 
 def build_native_fmus(dest: Path) -> list[Path]:
     """Build every native FMU of the project for every FMI version into `dest` (FMI 2.0) and
     its sub-folders (`dest/fmi3` for FMI 3.0); their paths."""
-    return [build_native_fmu(model, Path(dest) / fmi.subfolder, fmi) for fmi in FMI_VERSIONS for model in NATIVE_MODELS]
+    objects: dict = {}   # what the FMUs share (the runtime, ...) compiled once (`compile_c`)
+    return [build_native_fmu(model, Path(dest) / fmi.subfolder, fmi, objects)
+            for fmi in FMI_VERSIONS for model in NATIVE_MODELS]
 
 
 def _build_reporting_skips(dest: Path) -> list[Path]:

@@ -200,6 +200,11 @@ def test_strings_of_the_win64_dll_show_no_path(dlls):
     _strings_show_no_path(dlls)
 
 
+#: The strict compiles' objects (`build.compile_c`): a file the three FMUs hold alike (the runtime,
+#: the shim) is compiled once.
+STRICT_OBJECTS: dict = {}
+
+
 @pytest.mark.parametrize("model", MODELS)
 def test_the_sources_compile_on_their_own_with_strict_warnings(native_fmu_dir, model, tmp_path):
     """sources/ (an FMI 2.0 source FMU) is all a compiler needs: C99, every warning an error."""
@@ -211,10 +216,9 @@ def test_the_sources_compile_on_their_own_with_strict_warnings(native_fmu_dir, m
     listed = [f.get("name") for f in md.find("CoSimulation/SourceFiles")]
     assert sorted(listed) == sorted(p.name for p in sources.glob("*.c"))
     cc = shutil.which("gcc") or _tool("cc")
-    done = subprocess.run([cc, "-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror", "-O2", "-fPIC", "-shared",
-                           "-I.", *listed, "-o", str(tmp_path / "out.so"), "-lm"], cwd=sources,
-                          capture_output=True, text=True)
-    assert done.returncode == 0, done.stderr[-3000:]
+    done = build.compile_c(cc, ["-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror", "-O2", "-fPIC", "-shared"],
+                           sources, listed, tmp_path / "out.so", ["-lm"], STRICT_OBJECTS)
+    assert done.returncode == 0, done.output[-3000:]
 
 
 def _normalized(xml: bytes) -> ET.Element:

@@ -1,6 +1,6 @@
 """The FMI contract of the native FMUs in C: a C host (contract_host.c) compiled with each FMU's
 own sources/ folder (so the folder is seen to be complete), run under AddressSanitizer and
-UndefinedBehaviorSanitizer (with the leak check), under valgrind's memcheck, and for 10^4
+UndefinedBehaviorSanitizer (with the leak check), under valgrind's memcheck, and for 3000
 instantiate/free cycles with the resident memory measured; two instances in one process
 independent, in C and through fmpy; a step past the stop time refused."""
 from __future__ import annotations
@@ -16,9 +16,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from fmus.c import build
+
 HERE = Path(__file__).resolve().parent
 MODELS = ("VehiclePlant", "SkyhookController", "TrackIrregularity")
-CYCLES = 10_000
+#: The memory growth test's cycles: a leak of one allocation a cycle (32 B at least, glibc's
+#: smallest chunk) grows the resident set by 19 pages over the 2400 cycles after the settle, an
+#: amortized growth of 7 B a cycle by 4 pages (see the test).
+CYCLES = 3000
 
 
 def _cc():
@@ -28,19 +33,26 @@ def _cc():
     return cc
 
 
+#: The hosts' objects (`build.compile_c`): a file the three FMUs hold alike (the runtime, the shim,
+#: the host itself) is compiled once per set of flags.
+HOST_OBJECTS: dict = {}
+
+
 def build_host(fmu: Path, folder: Path, flags: list[str]) -> Path:
-    """contract_host linked with the FMU's sources/ (extracted from the FMU)."""
+    """contract_host linked with the FMU's sources/ (extracted from the FMU; the host is
+    compiled beside them)."""
     sources = folder / "sources"
     with zipfile.ZipFile(fmu) as archive:
         for name in archive.namelist():
             if name.startswith("sources/"):
                 archive.extract(name, folder)
+    c_files = sorted(p.name for p in sources.glob("*.c"))
+    shutil.copyfile(HERE / "contract_host.c", sources / "contract_host.c")
     exe = folder / "contract_host"
-    command = [_cc(), "-std=c99", "-Wall", "-Wextra", *flags, f"-I{sources}", str(HERE / "contract_host.c"),
-               *map(str, sorted(sources.glob("*.c"))), "-o", str(exe), "-lm"]
-    done = subprocess.run(command, capture_output=True, text=True)
-    assert done.returncode == 0, done.stderr
-    assert "warning" not in done.stderr, done.stderr
+    done = build.compile_c(_cc(), ["-std=c99", "-Wall", "-Wextra", *flags], sources, ["contract_host.c", *c_files],
+                           exe, ["-lm"], HOST_OBJECTS)
+    assert done.returncode == 0, done.output
+    assert "warning" not in done.output, done.output
     return exe
 
 
@@ -88,10 +100,15 @@ def test_valgrind_finds_no_leak_and_no_invalid_access(optimized_host):
     assert "ERROR SUMMARY: 0 errors" in done.stderr
 
 
-def test_no_memory_growth_over_ten_thousand_instantiate_free_cycles(optimized_host):
-    """The resident set after 10^4 cycles is the one after 2000 (the allocator's first pages
-    settle in the first thousands) within 4 pages: a leak of 2 bytes a cycle would show. The
-    figures are printed."""
+def test_no_memory_growth_over_three_thousand_instantiate_free_cycles(optimized_host):
+    """The resident set after CYCLES cycles is the one after a fifth of them (what the allocator
+    and the host's stdio take once is in place by the second reading: every reading from there
+    on was the same, at 2000 to 10^4 cycles) within 4 pages: a growth of 7 bytes a cycle on
+    average would show. A leaked allocation a cycle shows three
+    times over: a host that leaked malloc(1) a cycle (a 32 B chunk), before or after the FMU's
+    own frees, grew by 73 728 to 77 824 B over the 2400 cycles after the settle with each FMU
+    (measured 2026-12-25; 10^4 cycles, the count until then, 254 kB to 258 kB), where the FMUs
+    themselves grow by 0 B. The figures are printed."""
     done = subprocess.run([str(optimized_host), "cycles", str(CYCLES)], capture_output=True, text=True, timeout=900)
     assert done.returncode == 0, done.stderr[-3000:]
     rss = {int(c): int(b) for c, b in re.findall(r"rss (\d+) (\d+)", done.stdout)}

@@ -8,7 +8,6 @@ with the FMI 2.0 ones (test_build.py)."""
 from __future__ import annotations
 
 import shutil
-import subprocess
 import zipfile
 from pathlib import Path
 
@@ -42,6 +41,11 @@ def test_the_xml_files_follow_the_fmi3_schema(native_fmi3_dir, model, member, sc
     assert xsd.validate(document), xsd.error_log
 
 
+#: The strict compiles' objects (`build.compile_c`): a file the three FMUs hold alike (the runtime,
+#: the shim) is compiled once.
+STRICT_OBJECTS: dict = {}
+
+
 @pytest.mark.parametrize("model", MODELS)
 def test_the_build_description_lists_the_sources_that_compile(native_fmi3_dir, model, tmp_path):
     """buildDescription.xml names every C file of sources/, and those compile on their own with
@@ -54,10 +58,9 @@ def test_the_build_description_lists_the_sources_that_compile(native_fmi3_dir, m
     cc = shutil.which("gcc") or shutil.which("cc")
     if cc is None:
         pytest.skip("no C compiler")
-    done = subprocess.run([cc, "-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror", "-O2", "-fPIC", "-shared",
-                           "-fvisibility=hidden", "-I.", *listed, "-o", str(tmp_path / "out.so"), "-lm"], cwd=sources,
-                          capture_output=True, text=True)
-    assert done.returncode == 0, done.stderr[-3000:]
+    done = build.compile_c(cc, ["-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror", "-O2", "-fPIC", "-shared",
+                                "-fvisibility=hidden"], sources, listed, tmp_path / "out.so", ["-lm"], STRICT_OBJECTS)
+    assert done.returncode == 0, done.output[-3000:]
 
 
 @pytest.mark.parametrize("model", MODELS)
