@@ -20,8 +20,8 @@ from .equality import STUDY_STEP_S
 
 RUN_S = 1.0
 #: The bar of a mixed system against the all-pythonfmu one, relative to each output's peak: the
-#: equality tests' largest difference over 10 s (5.3e-12 of the peak, with the reference's own
-#: rounding floor as large) rounded up to 1e-11; this run is 1 s.
+#: equality tests' largest difference (5.3e-12 of the peak over the 10 s they ran until
+#: 2026-12-25, with the reference's own rounding floor as large) rounded up to 1e-11; this run is 1 s.
 BAR = 1e-11
 CASE = {"track": {"spectrum": 2, "seed": 11}, "controller": {"law": 3, "C_front": 1.0e5, "C_rear": 1.0e5}}
 
