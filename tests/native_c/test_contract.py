@@ -104,11 +104,11 @@ def test_no_memory_growth_over_three_thousand_instantiate_free_cycles(optimized_
     """The resident set after CYCLES cycles is the one after a fifth of them (what the allocator
     and the host's stdio take once is in place by the second reading: every reading from there
     on was the same, at 2000 to 10^4 cycles) within 4 pages: a growth of 7 bytes a cycle on
-    average would show. A leaked allocation a cycle shows three
-    times over: a host that leaked malloc(1) a cycle (a 32 B chunk), before or after the FMU's
-    own frees, grew by 73 728 to 77 824 B over the 2400 cycles after the settle with each FMU
-    (measured 2026-12-25; 10^4 cycles, the count until then, 254 kB to 258 kB), where the FMUs
-    themselves grow by 0 B. The figures are printed."""
+    average would show. A leaked allocation a cycle shows three times over: a host that leaked
+    malloc(1) a cycle (a 32 B chunk), before or after the FMU's own frees, grew by 73 728 to
+    77 824 B over the 2400 cycles after the settle with each FMU (measured 2026-12-25; over the
+    10^4 cycles run until then, by 254 kB to 258 kB), where the FMUs themselves grow by 0 B.
+    The figures are printed."""
     done = subprocess.run([str(optimized_host), "cycles", str(CYCLES)], capture_output=True, text=True, timeout=900)
     assert done.returncode == 0, done.stderr[-3000:]
     rss = {int(c): int(b) for c, b in re.findall(r"rss (\d+) (\d+)", done.stdout)}
