@@ -96,11 +96,13 @@ def test_compare_of_one_vehicle_writes_its_design_headline_and_many_run_studies(
     assert f"The co-simulated runs ran the **native** FMUs of `{native_ssp}`." in text
 
 
-def test_a_condition_gives_the_same_numbers_on_one_worker_or_two(system_ssp):
+def test_a_condition_gives_the_same_numbers_on_one_worker_or_two(native_ssp):
+    # co-simulated on the native FMUs, as compare's studies run by default: on a worker, on the
+    # FMUs it keeps from run to run
     design = design_controller(preset("paper"))
-    study = StudyConfig(system_ssp, scenarios=("german_high",), stop_time=1.0)
+    study = StudyConfig(native_ssp, scenarios=("german_high",), stop_time=1.0)
     tasks = [Task(vehicle_study_config(study, VehicleSpec("paper"), design, 250.0, seed), "german_high",
-                  (ActuatorSpec("ideal"),), "reference", "paper") for seed in (3, 4)]
+                  (ActuatorSpec("ideal"),), "cosim", "paper") for seed in (3, 4)]
     serial, parallel = map_runs(evaluate, tasks, workers=0), map_runs(evaluate, tasks, workers=2)
     assert serial == parallel
     assert [r.seed for (r,) in serial] == [3, 4] and serial[0][0].figures != serial[1][0].figures
