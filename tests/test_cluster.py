@@ -70,11 +70,10 @@ def test_a_command_line_cluster_gives_the_serial_rows_bit_for_bit(study, serial_
 
 
 def test_a_worker_killed_mid_study_and_the_study_still_completes(study, serial_rows, command_line_cluster, tmp_path):
-    # Longer runs, so that both workers are busy when one is killed after the second row.
-    long_study = StudyConfig(study.ssp_path, scenarios=study.scenarios, stop_time=2.0)
-    expected = tmp_path / "serial"
-    with threadpool_limits(2, user_api="blas"):
-        sweep(long_study, SPECS, expected, workers=0, plots=False, echo=lambda s: None)
+    # The module's study and its serial rows (a 2 s study with its own serial reference took
+    # twice as long): its 12 runs (4 passive, then 8 active) are submitted at once and handed out in
+    # that order, so the second row comes in with about half of them still to run and one in
+    # hand on each worker; `lost` is what the victim held, and the test fails if it held nothing.
     address, victim = sorted(command_line_cluster.worker_pids().items())[0]
     lost = []
 
@@ -84,9 +83,9 @@ def test_a_worker_killed_mid_study_and_the_study_still_completes(study, serial_r
                 lost.extend(runner.client.processing()[address])   # the runs it takes with it
                 os.kill(victim, signal.SIGKILL)
 
-        sweep(long_study, SPECS, tmp_path / "cluster", plots=False, runner=runner, echo=echo)
+        sweep(study, SPECS, tmp_path, plots=False, runner=runner, echo=echo)
     assert lost, "the killed worker was running nothing"
     with pytest.raises(ProcessLookupError):
         os.kill(victim, 0)
-    assert _cells(tmp_path / "cluster") == _cells(expected)
-    assert all(r["status"] == "complete" for r in _cells(tmp_path / "cluster")[0])
+    assert _cells(tmp_path) == serial_rows
+    assert all(r["status"] == "complete" for r in _cells(tmp_path)[0])
