@@ -38,6 +38,13 @@ def system_ssp(fmu_dir):
     return write_system_ssp(fmu_dir, fmu_dir / "RailVehicle_1ms.ssp", rail_vehicle_system(step_size_s=1e-3))
 
 
+@pytest.fixture(scope="module")
+def native_system_ssp(native_fmu_dir):
+    # the same system at 1 ms on the native FMUs (the default of every command)
+    return write_system_ssp(native_fmu_dir, native_fmu_dir / "RailVehicle_1ms.ssp",
+                            rail_vehicle_system(step_size_s=1e-3))
+
+
 def check_pair(folder: Path, stem: str = "result") -> dict:
     """The pair in ``folder`` is whole and from one run: the JSON names the CSV's size and
     SHA-256, its rows are the CSV's, the times are the grid's; no temporary file is left."""
@@ -73,12 +80,16 @@ def test_the_streamed_csv_equals_the_run_in_memory_bit_for_bit(system_ssp, tmp_p
     assert units == {"plant.y_c": "m", "plant.a_y_c": "m/s2", "controller.F_front": "N"}
 
 
-def test_memory_does_not_grow_with_the_runs_length(system_ssp, tmp_path):
+def test_memory_does_not_grow_with_the_runs_length(native_system_ssp, tmp_path):
     """Resident memory during a 30 s run, every output recorded, in a child process
     (tests/memory_probe.py): streamed to disk it stays where it was after the first 2 s; held in
-    memory (the studies' recorder) it grows by the table, which shows the probe sees growth."""
+    memory (the studies' recorder) it grows by the table, which shows the probe sees growth.
+    On the native FMUs: what may grow is the master's and the recorders', the same Python on
+    either flavour (the pythonfmu FMUs took 2.7 times as long and grew as much). The 30 s
+    stay: at 10 s the held table's growth from 2 s (2.1 MB) was under half the table (2.6 MB),
+    the test's bar, so a much shorter run would not tell growth from none."""
     probe = Path(__file__).with_name("memory_probe.py")
-    done = subprocess.run([sys.executable, str(probe), str(system_ssp), str(tmp_path), "30"],
+    done = subprocess.run([sys.executable, str(probe), str(native_system_ssp), str(tmp_path), "30"],
                           capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stderr
     report = json.loads(done.stdout.splitlines()[-1])
@@ -237,9 +248,11 @@ def test_concurrent_commits_to_one_name_never_mix_a_pair(system_ssp, tmp_path, m
         assert check_pair(tmp_path)["rows"] in (11, 51)
 
 
-def test_two_processes_writing_one_output_leave_one_runs_pair(system_ssp, tmp_path):
+def test_two_processes_writing_one_output_leave_one_runs_pair(native_system_ssp, tmp_path):
+    # On the native FMUs the two runs take milliseconds, so the two commits come closer together
+    # than on the pythonfmu FMUs' (about 0.1 s apart there): the same lock, harder pressed.
     out = tmp_path / "out"
-    procs = [subprocess.Popen([sys.executable, "-m", "cosim", "run", str(system_ssp), "--stop", stop,
+    procs = [subprocess.Popen([sys.executable, "-m", "cosim", "run", str(native_system_ssp), "--stop", stop,
                                "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
              for stop in ("0.5", "0.6")]
     for p in procs:
