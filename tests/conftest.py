@@ -29,6 +29,7 @@ import pytest  # noqa: E402
 from built_once import built_once  # noqa: E402
 from cosim.engine.slave import FmuSlave  # noqa: E402
 from fmus import build  # noqa: E402
+from one_pixel_png import ONE_PIXEL_PNG  # noqa: E402
 
 
 # What the variables promise, checked in the libraries: a BLAS loaded before the variables were
@@ -71,23 +72,10 @@ def native_fmu_dir(tmp_path_factory) -> Path:
     return built_once(tmp_path_factory, "native_c_fmus", build_native_fmus)
 
 
-def _one_pixel_png() -> bytes:
-    """A valid PNG of one grey pixel (signature, IHDR, IDAT, IEND, each chunk with its CRC)."""
-    import struct
-    import zlib
-
-    def chunk(kind: bytes, data: bytes) -> bytes:
-        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
-    return (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", 1, 1, 8, 0, 0, 0, 0))
-            + chunk(b"IDAT", zlib.compress(b"\x00\x80")) + chunk(b"IEND", b""))
-
-
-ONE_PIXEL_PNG = _one_pixel_png()
-
-
 def _unrasterized_plots():
     """The report's plots built as always (figure, axes, every line and label) but not
-    rasterized: each PNG file is ONE_PIXEL_PNG. For tests of what a report writes, names and
+    rasterized: each PNG file is ONE_PIXEL_PNG (tests/unrasterized_cosim.py: the same for
+    `cosim` in a child process). For tests of what a report writes, names and
     references, not of how a plot looks: rasterizing (matplotlib's savefig: layout, drawing,
     PNG encoding) is about 0.4 s a plot, most of a small report's time. The plots themselves
     are rasterized in tests/test_report.py (every scenario plot, checked sized and not blank by

@@ -30,10 +30,13 @@ def system_ssp(fmu_dir):
     return write_system_ssp(fmu_dir)
 
 
-def _command(tmp_path, *args):
+def _command(tmp_path, *args, plots_rasterized=True):
+    """`cosim ARGS` in a child process; without ``plots_rasterized``, a report's plots are built
+    but written as one-pixel PNGs (tests/unrasterized_cosim.py), for a test of what it writes."""
     env = dict(os.environ, TMPDIR=str(tmp_path / "tmp"))
     (tmp_path / "tmp").mkdir(exist_ok=True)
-    return subprocess.Popen([sys.executable, "-m", "cosim", *args], env=env, stdout=subprocess.PIPE,
+    cosim = ["-m", "cosim"] if plots_rasterized else [str(Path(__file__).with_name("unrasterized_cosim.py"))]
+    return subprocess.Popen([sys.executable, *cosim, *args], env=env, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
 
 
@@ -92,10 +95,13 @@ def test_a_comparison_stopped_in_its_studies_writes_a_report_marked_partial(syst
     out = tmp_path / "report"
     proc = _command(tmp_path, "compare", str(system_ssp), "--stop", "0.5", "--vehicle", "paper",
                     "--scenario", "paper_bounded", "--seeds", "2", "--bandwidths", "", "--no-error-estimate",
-                    "--workers", "0", "--out", str(out))
+                    "--workers", "0", "--out", str(out), plots_rasterized=False)
     said, err, took = _signal_after(proc, "tasks of the error estimate")
     assert proc.returncode == 143, err
-    assert took < 4 * STOP_WITHIN_S   # most of it the report's plots, drawn after the stop
+    # The report is written after the stop; its plots are built but not rasterized (5 s of the
+    # 7 s this took with them): what is tested is what the report says, its PNGs are tested in
+    # tests/test_report.py, also those of runs cut short.
+    assert took < STOP_WITHIN_S
     report = (out / "report.md").read_text()
     verdict = report.index("## Summary")
     mark = report.index("**PARTIAL REPORT: the study was stopped by SIGTERM.**")
@@ -144,7 +150,7 @@ def test_a_hosts_own_handler_gets_the_signal_when_the_command_ends():
 def test_sigterm_stops_a_pytest_session_whose_test_runs_a_command(tmp_path):
     """CI's time limit sends SIGTERM: the session stops, though the test was inside `cosim run`."""
     root = Path(__file__).resolve().parents[1]
-    for name in ("conftest.py", "blas_helpers.py", "built_once.py"):   # the project's conftest and what it imports
+    for name in ("conftest.py", "blas_helpers.py", "built_once.py", "one_pixel_png.py"):   # the conftest and what it imports
         (tmp_path / name).write_text((root / "tests" / name).read_text())
     (tmp_path / "test_long.py").write_text(textwrap.dedent(f"""
         from cosim import cli
