@@ -52,9 +52,13 @@ def test_a_study_refuses_a_bad_seed(system_ssp, tmp_path, capsys, command, seed)
 def test_a_sweep_point_the_fmu_refuses_is_a_row_with_the_fmus_reason(system_ssp, tmp_path, capsys, engine):
     out = tmp_path / "sweep"
     # in this process (a refused run is a result like any other: tests/test_cluster.py has
-    # results from workers), with the plots, which draw the refused point's missing figures
+    # results from workers), with the plots, which draw the refused point's missing figures:
+    # once, on the cosim engine (they are drawn from the rows, whichever engine made them; 1.5 s
+    # of the 2 s each case took were the plots)
+    plots = [] if engine == "cosim" else ["--no-plots"]
     assert cli.main(["sweep", str(system_ssp), "--stop", "0.1", "--out", str(out), "--engine", engine,
-                     "--workers", "0", "--vary", "controller.F_max=0,5000"]) == 0
+                     "--workers", "0", "--vary", "controller.F_max=0,5000", *plots]) == 0
+    assert (out / "plots" / "comfort_vs_force.png").exists() == (engine == "cosim")
     md = (out / "sweep.md").read_text()
     assert "| 0 |" in md and "refused" in md and "component 'controller'" in md
     assert "F_max = 0.0 is not allowed: must be > 0" in md
