@@ -171,7 +171,8 @@ def test_sigterm_stops_a_pytest_session_whose_test_runs_a_command(tmp_path):
 
 def test_a_second_ctrl_c_while_a_run_cleans_up_leaks_nothing(system_ssp, tmp_path, monkeypatch, capsys):
     # before: the work folder stayed (3 of 3 tries) and the JSON lost the time of the stop. The
-    # first Ctrl-C from a timer; the second as the run removes its work folder.
+    # first Ctrl-C from another thread once the run is under way (its CSV is opened at the first
+    # communication point); the second as the run removes its work folder.
     import tempfile
     import threading
     from types import SimpleNamespace
@@ -188,12 +189,23 @@ def test_a_second_ctrl_c_while_a_run_cleans_up_leaks_nothing(system_ssp, tmp_pat
     (tmp_path / "tmp").mkdir()
     monkeypatch.setattr(tempfile, "tempdir", str(tmp_path / "tmp"))
     out = tmp_path / "out"
-    timer = threading.Timer(1.0, os.kill, (os.getpid(), signal.SIGINT))
+    cancelled = threading.Event()
+
+    def first_ctrl_c():   # polled, where a timer of 1 s waited for the run to be under way
+        deadline = time.monotonic() + 120.0
+        while not cancelled.is_set() and not list(out.glob(".result.csv.*.partial")):
+            if time.monotonic() > deadline:
+                return
+            time.sleep(0.01)
+        if not cancelled.is_set():
+            os.kill(os.getpid(), signal.SIGINT)
+    timer = threading.Thread(target=first_ctrl_c)
     timer.start()
     try:
         code = cli.main(["run", str(system_ssp), "--stop", "300", "--out", str(out)])
     finally:
-        timer.cancel()
+        cancelled.set()
+        timer.join()
     assert code == 130
     meta = json.loads((out / "result.json").read_text())
     assert meta["status"] == "partial" and "interrupted by Ctrl-C (SIGINT) at t = " in meta["error"]
