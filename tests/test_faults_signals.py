@@ -67,7 +67,10 @@ def _rows(path: Path) -> list[dict]:
 
 def test_one_sigterm_stops_a_sweep_on_a_local_cluster_within_seconds(system_ssp, tmp_path):
     out = tmp_path / "sweep"
-    proc = _command(tmp_path, "sweep", str(system_ssp), "--stop", "3", "--workers", "2", "--no-plots",
+    # 1 s runs: the seven left after the first row take about 2 s on the two workers, against the
+    # 0.2 s the study takes to see the stop. With 3 s runs the stop took 3.5-4 s after the signal,
+    # with 1 s runs 1.8-1.9 s (the runs the workers hold are not cut short).
+    proc = _command(tmp_path, "sweep", str(system_ssp), "--stop", "1", "--workers", "2", "--no-plots",
                     "--vary", "controller.alpha=0.1,0.2,0.3,0.4,0.5,0.6,0.7,0.8", "--out", str(out))
     said, err, took = _signal_after(proc, "[1/8]")
     assert proc.returncode == 143, err
