@@ -153,7 +153,8 @@ def test_a_hosts_own_handler_gets_the_signal_when_the_command_ends():
 def test_sigterm_stops_a_pytest_session_whose_test_runs_a_command(tmp_path):
     """CI's time limit sends SIGTERM: the session stops, though the test was inside `cosim run`."""
     root = Path(__file__).resolve().parents[1]
-    for name in ("conftest.py", "blas_helpers.py", "built_once.py", "one_pixel_png.py"):   # the conftest and what it imports
+    # the project's conftest and what it imports
+    for name in ("conftest.py", "blas_helpers.py", "built_once.py", "one_pixel_png.py"):
         (tmp_path / name).write_text((root / "tests" / name).read_text())
     (tmp_path / "test_long.py").write_text(textwrap.dedent(f"""
         from cosim import cli
