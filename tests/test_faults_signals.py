@@ -30,10 +30,13 @@ def system_ssp(fmu_dir):
     return write_system_ssp(fmu_dir)
 
 
-def _command(tmp_path, *args):
+def _command(tmp_path, *args, plots_rasterized=True):
+    """`cosim ARGS` in a child process; without ``plots_rasterized``, a report's plots are built
+    but written as one-pixel PNGs (tests/unrasterized_cosim.py), for a test of what it writes."""
     env = dict(os.environ, TMPDIR=str(tmp_path / "tmp"))
     (tmp_path / "tmp").mkdir(exist_ok=True)
-    return subprocess.Popen([sys.executable, "-m", "cosim", *args], env=env, stdout=subprocess.PIPE,
+    cosim = ["-m", "cosim"] if plots_rasterized else [str(Path(__file__).with_name("unrasterized_cosim.py"))]
+    return subprocess.Popen([sys.executable, *cosim, *args], env=env, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
 
 
@@ -64,7 +67,10 @@ def _rows(path: Path) -> list[dict]:
 
 def test_one_sigterm_stops_a_sweep_on_a_local_cluster_within_seconds(system_ssp, tmp_path):
     out = tmp_path / "sweep"
-    proc = _command(tmp_path, "sweep", str(system_ssp), "--stop", "3", "--workers", "2", "--no-plots",
+    # 1 s runs: the seven left after the first row take about 2 s on the two workers, against the
+    # 0.2 s the study takes to see the stop. With 3 s runs the stop took 3.5-4 s after the signal,
+    # with 1 s runs 1.8-1.9 s (the runs the workers hold are not cut short).
+    proc = _command(tmp_path, "sweep", str(system_ssp), "--stop", "1", "--workers", "2", "--no-plots",
                     "--vary", "controller.alpha=0.1,0.2,0.3,0.4,0.5,0.6,0.7,0.8", "--out", str(out))
     said, err, took = _signal_after(proc, "[1/8]")
     assert proc.returncode == 143, err
@@ -92,10 +98,13 @@ def test_a_comparison_stopped_in_its_studies_writes_a_report_marked_partial(syst
     out = tmp_path / "report"
     proc = _command(tmp_path, "compare", str(system_ssp), "--stop", "0.5", "--vehicle", "paper",
                     "--scenario", "paper_bounded", "--seeds", "2", "--bandwidths", "", "--no-error-estimate",
-                    "--workers", "0", "--out", str(out))
+                    "--workers", "0", "--out", str(out), plots_rasterized=False)
     said, err, took = _signal_after(proc, "tasks of the error estimate")
     assert proc.returncode == 143, err
-    assert took < 4 * STOP_WITHIN_S   # most of it the report's plots, drawn after the stop
+    # The report is written after the stop; its plots are built but not rasterized (5 s of the
+    # 7 s this took with them): what is tested is what the report says, its PNGs are tested in
+    # tests/test_report.py, also those of runs cut short.
+    assert took < STOP_WITHIN_S
     report = (out / "report.md").read_text()
     verdict = report.index("## Summary")
     mark = report.index("**PARTIAL REPORT: the study was stopped by SIGTERM.**")
@@ -144,7 +153,8 @@ def test_a_hosts_own_handler_gets_the_signal_when_the_command_ends():
 def test_sigterm_stops_a_pytest_session_whose_test_runs_a_command(tmp_path):
     """CI's time limit sends SIGTERM: the session stops, though the test was inside `cosim run`."""
     root = Path(__file__).resolve().parents[1]
-    for name in ("conftest.py", "blas_helpers.py", "built_once.py"):   # the project's conftest and what it imports
+    # the project's conftest and what it imports
+    for name in ("conftest.py", "blas_helpers.py", "built_once.py", "one_pixel_png.py"):
         (tmp_path / name).write_text((root / "tests" / name).read_text())
     (tmp_path / "test_long.py").write_text(textwrap.dedent(f"""
         from cosim import cli
@@ -165,7 +175,8 @@ def test_sigterm_stops_a_pytest_session_whose_test_runs_a_command(tmp_path):
 
 def test_a_second_ctrl_c_while_a_run_cleans_up_leaks_nothing(system_ssp, tmp_path, monkeypatch, capsys):
     # before: the work folder stayed (3 of 3 tries) and the JSON lost the time of the stop. The
-    # first Ctrl-C from a timer; the second as the run removes its work folder.
+    # first Ctrl-C from another thread once the run is under way (its CSV is opened at the first
+    # communication point); the second as the run removes its work folder.
     import tempfile
     import threading
     from types import SimpleNamespace
@@ -182,12 +193,23 @@ def test_a_second_ctrl_c_while_a_run_cleans_up_leaks_nothing(system_ssp, tmp_pat
     (tmp_path / "tmp").mkdir()
     monkeypatch.setattr(tempfile, "tempdir", str(tmp_path / "tmp"))
     out = tmp_path / "out"
-    timer = threading.Timer(1.0, os.kill, (os.getpid(), signal.SIGINT))
+    cancelled = threading.Event()
+
+    def first_ctrl_c():   # polled, where a timer of 1 s waited for the run to be under way
+        deadline = time.monotonic() + 120.0
+        while not cancelled.is_set() and not list(out.glob(".result.csv.*.partial")):
+            if time.monotonic() > deadline:
+                return
+            time.sleep(0.01)
+        if not cancelled.is_set():
+            os.kill(os.getpid(), signal.SIGINT)
+    timer = threading.Thread(target=first_ctrl_c)
     timer.start()
     try:
         code = cli.main(["run", str(system_ssp), "--stop", "300", "--out", str(out)])
     finally:
-        timer.cancel()
+        cancelled.set()
+        timer.join()
     assert code == 130
     meta = json.loads((out / "result.json").read_text())
     assert meta["status"] == "partial" and "interrupted by Ctrl-C (SIGINT) at t = " in meta["error"]
