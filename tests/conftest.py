@@ -166,10 +166,9 @@ def open_fmu():
 #: hands whole files to its processes as they free up, and a long file handed out last would
 #: run alone at the end (test_tune.py, 19 s, ended one process 12 s after the other). Every file
 #: of 10 s or more, so that the files handed out last are the short ones.
-LONGEST_FILES = ("test_demo.py", "test_report.py", "test_equality.py", "test_cluster.py", "test_faults_runs.py",
-                 "test_contract.py", "test_interop_libcosim.py", "test_compare.py", "test_tune.py",
-                 "test_faults_signals.py", "test_convergence.py", "test_fmi3.py", "test_study.py", "test_track_c.py",
-                 "test_faults_study.py")
+LONGEST_FILES = ("test_report.py", "test_faults_runs.py", "test_faults_signals.py", "test_demo.py", "test_contract.py",
+                 "test_fmi3.py", "test_cluster.py", "test_tune.py", "test_track_c.py", "test_study.py", "test_compare.py",
+                 "test_interop_libcosim.py")
 
 
 def pytest_collection_modifyitems(config, items):
