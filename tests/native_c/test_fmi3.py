@@ -7,6 +7,7 @@ round-trip their states bit for bit. Their binaries' exports, needs and strings 
 with the FMI 2.0 ones (test_build.py)."""
 from __future__ import annotations
 
+import ctypes
 import shutil
 import zipfile
 from pathlib import Path
@@ -21,6 +22,8 @@ from lxml import etree
 
 from c_host_helpers import Case
 from fmus.c import build
+
+from .test_build import fmi3_functions
 
 MODELS = tuple(m.model_identifier for m in build.NATIVE_MODELS)
 SCHEMA = Path(build.fmi_headers_dir()).parent / "schema" / "fmi3"
@@ -61,6 +64,10 @@ def test_the_build_description_lists_the_sources_that_compile(native_fmi3_dir, m
     done = build.compile_c(cc, ["-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror", "-O2", "-fPIC", "-shared",
                                 "-fvisibility=hidden"], sources, listed, tmp_path / "out.so", ["-lm"], STRICT_OBJECTS)
     assert done.returncode == 0, done.output[-3000:]
+    library = ctypes.CDLL(str(tmp_path / "out.so"))
+    declared = fmi3_functions()
+    missing = sorted(name for name in declared if not hasattr(library, name))
+    assert declared and not missing, missing
 
 
 @pytest.mark.parametrize("model", MODELS)
