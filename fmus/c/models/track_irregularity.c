@@ -6,7 +6,8 @@
    the FMU variable of the generated interface) and makes the track with the experiment's stop
    time and the FMU's resources folder (a relative profile_file is looked up there first, as
    track_from_parameters does); the outputs are the track at the communication point, a
-   function of time alone, so a step does nothing and there is no internal state. */
+   function of time alone, so a step does nothing and there is no internal state. A reset
+   instance keeps its last track for a build with the same parameters (KeptTrack). */
 #include <stdlib.h>
 #include <string.h>
 
@@ -15,10 +16,30 @@
 #include "track_irregularity_interface.h"
 #include "track_lib.h"
 
+/* What fixes a track: the parameters and the experiment's stop time. A track read from a file
+   (profile_file set) is never kept: the file may change between two builds. */
+typedef struct {
+    TrackLibParams params;   /* profile_file NULL */
+    double stop_time_s;
+    int stop_time_defined;
+} TrackKey;
+
 typedef struct {
     TrackLib *track;
+    TrackKey key;
+    int keepable;                              /* no profile file: the key fixes the track */
     size_t output_reals[TRACK_OUTPUT_COUNT];   /* the index of each output of track_lib_outputs */
 } Track;
+
+/* The track of the last build, kept over fmi2Reset (inst->model_kept): an instance a study runs
+   again with the same parameters and stop time (the passive and the active runs of one track
+   condition, on FMUs reused from run to run) takes it instead of synthesizing the same profile
+   again (tens of milliseconds for a spectrum's 2^19-sample period). It holds what the last run
+   held, no more: one track, freed when a build needs another one and at fmi2FreeInstance. */
+typedef struct {
+    TrackKey key;
+    TrackLib *track;
+} KeptTrack;
 
 /* The FMU variable named `name` of `type`, or NULL. */
 static const VariableInfo *variable_named(const char *name, VariableType type)
@@ -29,9 +50,59 @@ static const VariableInfo *variable_named(const char *name, VariableType type)
     return NULL;
 }
 
+/* Two keys alike, field by field (each value bit for bit: the track of 0.0 and of -0.0 may be
+   the same, a miss costs only the synthesis). */
+static int same_key(const TrackKey *a, const TrackKey *b)
+{
+    for (int i = 0; i < TRACK_PARAMETER_COUNT; i++) {
+        const TrackParameter *p = &TRACK_PARAMETERS[i];
+        const char *x = (const char *)&a->params + p->offset, *y = (const char *)&b->params + p->offset;
+        if (p->type == TRACK_PARAMETER_INTEGER ? memcmp(x, y, sizeof(int)) != 0
+            : p->type == TRACK_PARAMETER_REAL ? memcmp(x, y, sizeof(double)) != 0
+            : 0)   /* the string, profile_file, is NULL in every key */
+            return 0;
+    }
+    return memcmp(&a->stop_time_s, &b->stop_time_s, sizeof(double)) == 0 && a->stop_time_defined == b->stop_time_defined;
+}
+
+static void track_release_kept(FmuInstance *inst)
+{
+    KeptTrack *kept = inst->model_kept;
+    if (kept != NULL)
+        track_lib_free(kept->track);
+    free(kept);
+    inst->model_kept = NULL;
+}
+
+/* The kept track of `key`, taken out of the instance's keeping; NULL if it keeps another one
+   (which is freed: a build holds one track at a time) or none. */
+static TrackLib *take_kept(FmuInstance *inst, const TrackKey *key)
+{
+    KeptTrack *kept = inst->model_kept;
+    TrackLib *track = NULL;
+    if (kept == NULL)
+        return NULL;
+    if (kept->track != NULL && same_key(&kept->key, key)) {
+        track = kept->track;
+        kept->track = NULL;
+    }
+    track_release_kept(inst);
+    return track;
+}
+
 static void track_release(FmuInstance *inst)
 {
     Track *t = inst->model_data;
+    if (t != NULL && t->track != NULL && t->keepable) {
+        KeptTrack *kept = inst->model_kept != NULL ? inst->model_kept : calloc(1, sizeof *kept);
+        if (kept != NULL) {   /* out of memory: the track is made again next time */
+            track_lib_free(kept->track);
+            kept->key = t->key;
+            kept->track = t->track;
+            inst->model_kept = kept;
+            t->track = NULL;
+        }
+    }
     if (t != NULL)
         track_lib_free(t->track);
     free(t);
@@ -76,8 +147,17 @@ static FmuStatus track_build(FmuInstance *inst)
         }
         t->output_reals[k] = v->index;
     }
-    t->track = track_lib_new(&params, inst->stop_time, inst->stop_time_defined, inst->resources_dir, error,
-                             sizeof error);
+    t->keepable = params.profile_file == NULL || params.profile_file[0] == '\0';
+    t->key.params = params;
+    t->key.params.profile_file = NULL;
+    t->key.stop_time_s = inst->stop_time_defined ? inst->stop_time : 0.0;
+    t->key.stop_time_defined = inst->stop_time_defined;
+    t->track = t->keepable ? take_kept(inst, &t->key) : NULL;
+    if (!t->keepable)
+        track_release_kept(inst);
+    if (t->track == NULL)
+        t->track = track_lib_new(&params, inst->stop_time, inst->stop_time_defined, inst->resources_dir, error,
+                                 sizeof error);
     if (t->track == NULL) {
         fmu_log_error(inst, "%s", error);
         return FMU_ERROR;
@@ -146,6 +226,7 @@ const ModelDefinition fmu_model_definition = {
     .set_start_values = NULL,
     .build = track_build,
     .release = track_release,
+    .release_kept = track_release_kept,
     .calculate_outputs = track_outputs,
     .do_step = track_step,
     .internal_size = track_internal_size,

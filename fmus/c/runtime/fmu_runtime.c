@@ -322,6 +322,9 @@ void fmu_instance_free(FmuInstance *inst)
     if (inst == NULL)
         return;
     release_model(inst);
+    if (inst->model_kept != NULL && inst->model->release_kept != NULL)
+        inst->model->release_kept(inst);
+    inst->model_kept = NULL;
     free_strings(inst);
     free(inst->strings);
     free(inst->reals);

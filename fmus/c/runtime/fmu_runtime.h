@@ -84,6 +84,8 @@ struct FmuInstance {
     int build_stale;                /* a parameter changed since the build */
     int outputs_dirty;              /* an input or the state changed since the outputs were computed */
     void *model_data;               /* the model's own data (created by its build) */
+    void *model_kept;               /* what the model keeps from one build to the next, also over
+                                       fmi2Reset (its release_kept frees it at fmi2FreeInstance) */
 };
 
 /* ---- messages ----------------------------------------------------------------------------- */

@@ -25,7 +25,10 @@
    - internal_size / get_internal / set_internal: the model's complete internal state as
      doubles, for FMU states (get/set/serialize); `state_layout` names what fixes its layout
      (e.g. the vehicle's number of DOFs), so a state of another layout is refused;
-   - release: free the model data (before a new build, at fmi2Reset and fmi2FreeInstance).
+   - release: free the model data (before a new build, at fmi2Reset and fmi2FreeInstance);
+   - release_kept (optional): free what the model keeps over builds in inst->model_kept (a cache
+     of what its parameters alone fix, e.g. the track's synthesized profile, which a build with
+     the same parameters takes again), at fmi2FreeInstance after the last release.
 */
 #ifndef RAILCOSIM_MODEL_H
 #define RAILCOSIM_MODEL_H
@@ -76,6 +79,7 @@ typedef struct ModelDefinition {
     void (*set_start_values)(FmuInstance *inst);
     FmuStatus (*build)(FmuInstance *inst);
     void (*release)(FmuInstance *inst);
+    void (*release_kept)(FmuInstance *inst);
     FmuStatus (*calculate_outputs)(FmuInstance *inst);
     FmuStatus (*do_step)(FmuInstance *inst, double h, const double *derivatives,
                          const unsigned char *derivative_set);
