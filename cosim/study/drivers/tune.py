@@ -177,6 +177,11 @@ class _Tuning:
                 key, _, spec = point_runs(self.study, self.plan, point, self.parameters, layer)
                 pairs.append((key, spec))
                 where.append((candidate, k))
+        # condition by condition: the runs of one track condition follow each other, so that a
+        # worker's reused Track FMU keeps its track from run to run (the native one synthesizes a
+        # spectrum's profile again only when the track changes); the tables sort the rows anyway
+        order = sorted(range(len(pairs)), key=lambda j: where[j][1])
+        pairs, where = [pairs[j] for j in order], [where[j] for j in order]
         if pairs:
             self.batches += 1
 
