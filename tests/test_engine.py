@@ -2,6 +2,7 @@
 observers and manipulators, and the monolithic reference on a system other than RailVehicle."""
 from __future__ import annotations
 
+import re
 import zipfile
 from types import SimpleNamespace
 
@@ -14,6 +15,7 @@ from cosim.engine.master import RunConfig, run
 from cosim.engine.observers import Observer, SignalOverride
 from cosim.study.evaluation.reference import run_reference
 from cosim.study.model.system import CONTROLLER, PLANT, SOURCES, TRACK, connections, rail_vehicle_system, write_system_ssp
+from test_replace import edited_copy
 
 
 @pytest.fixture(scope="module")
@@ -246,18 +248,6 @@ def test_a_model_refusal_reaches_the_reference_run_with_the_models_own_words(sys
 
 # --- model descriptions, read once per FMU content -------------------------------------------
 
-def _with_guid(source, target, guid: str) -> None:
-    """A copy of the FMU ``source`` at ``target`` whose model description has another GUID."""
-    with zipfile.ZipFile(source) as old, zipfile.ZipFile(target, "w") as new:
-        for item in old.infolist():
-            data = old.read(item)
-            if item.filename == "modelDescription.xml":
-                text = data.decode("utf-8")
-                start = text.index('guid="') + len('guid="')
-                data = (text[:start] + guid + text[text.index('"', start):]).encode("utf-8")
-            new.writestr(item, data)
-
-
 def test_a_model_description_is_read_once_per_file_content_and_again_when_the_file_changes(fmu_dir, tmp_path):
     from cosim.engine.interface import load_model_description
     original = fmu_dir / "SkyhookController.fmu"
@@ -266,8 +256,10 @@ def test_a_model_description_is_read_once_per_file_content_and_again_when_the_fi
     first = load_model_description(original, "controller")
     assert load_model_description(copy, "controller") is first    # the same content at another path
     # the file rewritten in place (another build at the same path): its own description
-    _with_guid(original, tmp_path / "edited.fmu", "{00000000-0000-0000-0000-000000000001}")
-    copy.write_bytes((tmp_path / "edited.fmu").read_bytes())
+    guid = "{00000000-0000-0000-0000-000000000001}"
+    edited = edited_copy(original, tmp_path / "edited.fmu",
+                         lambda xml: re.sub(r'guid="[^"]*"', f'guid="{guid}"', xml, count=1))
+    copy.write_bytes(edited.read_bytes())
     again = load_model_description(copy, "controller")
-    assert again.guid == "{00000000-0000-0000-0000-000000000001}" != first.guid
+    assert again.guid == guid != first.guid
     assert load_model_description(original, "controller") is first

@@ -90,7 +90,7 @@ def test_replace_from_the_command_line(system_ssp, tmp_path, pyfmi2cs_so, capsys
     assert "is not allowed: must be COMPONENT=FMU" in capsys.readouterr().err
 
 
-def _edited_copy(fmu, dest: Path, edit) -> Path:
+def edited_copy(fmu, dest: Path, edit) -> Path:
     """A copy of `fmu` whose modelDescription.xml is `edit(text)`."""
     with zipfile.ZipFile(fmu) as src, zipfile.ZipFile(dest, "w", zipfile.ZIP_DEFLATED) as dst:
         for item in src.infolist():
@@ -108,13 +108,13 @@ def _edited_copy(fmu, dest: Path, edit) -> Path:
      "is not a co-simulation FMU"),
 ])
 def test_replace_refuses_another_fmi_version_or_kind(system_ssp, fmu_dir, tmp_path, edit, message):
-    other = _edited_copy(fmu_dir / "SkyhookController.fmu", tmp_path / "Other.fmu", edit)
+    other = edited_copy(fmu_dir / "SkyhookController.fmu", tmp_path / "Other.fmu", edit)
     with pytest.raises(ValueError, match=message):
         run(RunConfig(system_ssp, replace={"controller": other}))
 
 
 def test_an_fmu_whose_guid_does_not_match_its_binary_fails_at_instantiation(system_ssp, fmu_dir, tmp_path):
-    other = _edited_copy(fmu_dir / "SkyhookController.fmu", tmp_path / "Other.fmu",
+    other = edited_copy(fmu_dir / "SkyhookController.fmu", tmp_path / "Other.fmu",
                          lambda xml: re.sub(r'guid="[^"]*"', 'guid="{00000000-0000-0000-0000-000000000000}"', xml))
     r = run(RunConfig(system_ssp, stop_time=0.01, replace={"controller": other}))
     assert r.status == "partial" and r.time.size == 0

@@ -43,7 +43,7 @@ def check_exchange_loop(exchange_loop: str) -> None:
     if exchange_loop not in EXCHANGE_LOOPS:
         raise ValueError(f"exchange_loop = {exchange_loop!r} is not allowed: must be one of {EXCHANGE_LOOPS}")
 
-__all__ = ["Clock", "Diverged", "Execution", "interrupted_error"]
+__all__ = ["Clock", "Diverged", "EXCHANGE_LOOPS", "Execution", "check_exchange_loop", "interrupted_error"]
 
 
 def interrupted_error(t: float) -> str:
@@ -167,7 +167,9 @@ class Execution:
         start, base, count = clock.start, clock.base, clock.count
         try:
             while target - t >= 0.5 * algorithm.step_size:
-                if clock.other is None and algorithm.step_size == base and self.loop is not None:
+                # a fixed step: the points left are known, t = start + count * base exactly
+                fixed = clock.other is None and algorithm.step_size == base
+                if fixed and self.loop is not None:
                     # the fixed steps in C, a block at a time
                     left = max(1, round((target - t) / base))
                     while left:
@@ -192,8 +194,7 @@ class Execution:
                         if ending.kind in (compiled.FAILED_STEP, compiled.FAILED_EXCHANGE):
                             raise self.loop.error(ending)
                     continue
-                if clock.other is None and algorithm.step_size == base:
-                    # a fixed step: the points left are known, t = start + count * base exactly
+                if fixed:
                     for _ in range(max(1, round((target - t) / base))):
                         h = step(t)
                         if h != base:   # the algorithm took another step after all

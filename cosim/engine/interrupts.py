@@ -9,8 +9,9 @@ an FMU's Python code, half-way through a write), and SIGTERM and SIGHUP end the 
 no clean-up at all (work folders stay behind, nothing is written). Inside ``stop_signals``
 the first of these signals raises nothing: it only sets ``requested``, which the
 `InterruptWatch` every run has turns into a KeyboardInterrupt at the next communication
-point the observers see (the compiled loop hands them a block of points at once), where the loop ends the run "partial" with every point observed so far; writing the
-results, freeing the FMUs and removing work folders then run to their end. A second signal
+point the observers see (the compiled loop hands them a block of points at once), where the
+loop ends the run "partial" with every point observed so far; writing the results, freeing
+the FMUs and removing work folders then run to their end. A second signal
 raises KeyboardInterrupt at once, for a run stuck inside an FMU, unless the stop has been taken
 up already (`acknowledge`: a run ended at its communication point, a study cancelled its
 pending runs): then the program is writing what it kept, and a signal that cut that short

@@ -74,20 +74,21 @@ static void track_release_kept(FmuInstance *inst)
     inst->model_kept = NULL;
 }
 
-/* The kept track of `key`, taken out of the instance's keeping; NULL if it keeps another one
-   (which is freed: a build holds one track at a time) or none. */
+/* The kept track, taken out of the instance's keeping, if it is `key`'s (NULL: no key, a track
+   read from a file); else NULL, and a kept track of another key is freed: a build holds one
+   track at a time. */
 static TrackLib *take_kept(FmuInstance *inst, const TrackKey *key)
 {
     KeptTrack *kept = inst->model_kept;
-    TrackLib *track = NULL;
+    TrackLib *track;
     if (kept == NULL)
         return NULL;
-    if (kept->track != NULL && same_key(&kept->key, key)) {
-        track = kept->track;
-        kept->track = NULL;
-    }
-    track_release_kept(inst);
-    return track;
+    track = kept->track;
+    kept->track = NULL;
+    if (track != NULL && key != NULL && same_key(&kept->key, key))
+        return track;
+    track_lib_free(track);
+    return NULL;
 }
 
 static void track_release(FmuInstance *inst)
@@ -96,7 +97,7 @@ static void track_release(FmuInstance *inst)
     if (t != NULL && t->track != NULL && t->keepable) {
         KeptTrack *kept = inst->model_kept != NULL ? inst->model_kept : calloc(1, sizeof *kept);
         if (kept != NULL) {   /* out of memory: the track is made again next time */
-            track_lib_free(kept->track);
+            track_lib_free(kept->track);   /* NULL after a build, which takes it */
             kept->key = t->key;
             kept->track = t->track;
             inst->model_kept = kept;
@@ -152,9 +153,7 @@ static FmuStatus track_build(FmuInstance *inst)
     t->key.params.profile_file = NULL;
     t->key.stop_time_s = inst->stop_time_defined ? inst->stop_time : 0.0;
     t->key.stop_time_defined = inst->stop_time_defined;
-    t->track = t->keepable ? take_kept(inst, &t->key) : NULL;
-    if (!t->keepable)
-        track_release_kept(inst);
+    t->track = take_kept(inst, t->keepable ? &t->key : NULL);
     if (t->track == NULL)
         t->track = track_lib_new(&params, inst->stop_time, inst->stop_time_defined, inst->resources_dir, error,
                                  sizeof error);
